@@ -14,7 +14,11 @@ Model (metres, kilograms, radians, N·m, rad/s):
   wrist roll x). Positive pitch tilts a link's -z end backwards, so knee > 0 bends the knee and a
   negative shoulder pitch or elbow angle brings the arm forward.
 * SoftHand-like hands: four fingers per hand (thumb, index, middle, ring), two phalanges each, so
-  8 revolute finger joints per hand (``HAND_JOINTS``). They are driven together by one synergy
+  8 revolute finger joints per hand (``HAND_JOINTS``). The three fingers stand side by side on
+  the palm's distal edge; the thumb stands opposite them on the palm's wrist end and flexes in
+  the same plane the other way, so a closing hand wraps an object held against the palm from
+  both ends of the palm (fingers on its far side, thumb on its near side: opposing contacts) as
+  well as pressing it into the palm. They are driven together by one synergy
   value s ∈ [0, 1]: ``q_j = s · closed_j`` with ``closed_j`` = ``SYNERGY_CLOSED`` (the joint's
   upper limit; the lower limit 0 is the open hand). See :func:`hand_synergy`. Controllers that
   plan with the body only lock the finger joints (Pinocchio ``buildReducedModel`` with
@@ -91,7 +95,7 @@ SOLE_SIZE = (0.24, 0.13, 0.035)
 """Sole box (length, width, thickness) (m)."""
 SOLE_X = 0.03
 """Sole centre forward of the ankle axis (m)."""
-PALM_SIZE = (0.09, 0.035, 0.10)
+PALM_SIZE = (0.075, 0.035, 0.10)
 """Palm box: width (x), thickness (y), length (z) at q = 0 (m)."""
 PALM_Z = -0.07
 """Palm box centre below the wrist axes (m)."""
@@ -141,8 +145,14 @@ FINGERS = ("thumb", "index", "middle", "ring")
 PHALANX_LENGTH = (0.045, 0.035)
 """Proximal, distal phalanx lengths (m)."""
 PHALANX_WIDTH = 0.018
-SYNERGY_CLOSED = {"thumb": (1.0, 0.8), "index": (1.4, 1.2), "middle": (1.4, 1.2), "ring": (1.4, 1.2)}
-"""Finger joint angles (rad) at synergy 1 (closed hand): proximal, distal; the open hand is 0."""
+SYNERGY_CLOSED = {"thumb": (2.2, 1.2), "index": (1.8, 1.2), "middle": (1.8, 1.2), "ring": (1.8, 1.2)}
+"""Finger joint angles (rad) at synergy 1 (closed hand): proximal, distal; the open hand is 0.
+The open thumb lies back along the palm towards the wrist, so it needs about 1.6 rad more than
+the fingers (which start straight out) to reach across the palm."""
+FINGER_X = {"index": 0.025, "middle": 0.0, "ring": -0.025}
+"""Finger positions across the palm (palm x, m)."""
+THUMB_FROM_TOP = 0.012
+"""Thumb root below the palm's wrist-side edge (m)."""
 
 COLORS = {
     "body": (0.75, 0.75, 0.78, 1.0),
@@ -290,40 +300,41 @@ def _leg(side: str) -> tuple[list[Link], list[Joint]]:
     return links, joints
 
 
-def _phalanx(name: str, length: float, along: int) -> Link:
-    """A finger phalanx box of ``length`` along link axis ``along`` (0: +x, 2: -z)."""
-    size = [PHALANX_WIDTH] * 3
-    size[along] = length
-    centre = [0.0, 0.0, 0.0]
-    centre[along] = length / 2 if along == 0 else -length / 2
-    return Link(name, MASS["phalanx"], (Shape("box", tuple(size), tuple(centre)),), COLORS["accent"])
+def _phalanx(name: str, length: float, sign: float) -> Link:
+    """A finger phalanx box of ``length`` along the link's z axis (``sign`` -1: towards -z)."""
+    size = (PHALANX_WIDTH, PHALANX_WIDTH, length)
+    centre = (0.0, 0.0, sign * length / 2)
+    return Link(name, MASS["phalanx"], (Shape("box", size, centre),), COLORS["accent"])
 
 
 def _hand(side: str) -> tuple[list[Link], list[Joint]]:
     """Palm, fingers and grasp frame of one hand, attached to ``<side>_wrist_link``.
 
-    At q = 0 the fingers point down (-z), the palm faces the body (normal -y on the left, +y on
-    the right) and the thumb sticks out forward (+x) from the palm's front edge. Fingers flex
-    about the grasp frame's -y axis towards the palm; the thumb flexes about -x_grasp (left) or
-    +x_grasp (right) across the palm.
+    At q = 0 the fingers point down (-z) from the palm's lower edge, the palm faces the body
+    (normal -y on the left, +y on the right) and the thumb, rooted on the palm surface just below
+    its upper (wrist) edge, points up (+z) along the palm. Fingers flex about the grasp frame's
+    -y axis towards the palm (fingertips towards +z_grasp, then back towards the wrist); the
+    thumb flexes the other way about the same line (+y_grasp): out of the palm, then towards
+    the fingers.
     """
     p = side
     inward = -1.0 if side == "left" else 1.0
     links = [Link(f"{p}_palm", MASS["palm"], (Shape("box", PALM_SIZE, (0.0, 0.0, PALM_Z)),), COLORS["dark"])]
     joints: list[Joint] = []
     finger_axis = (inward, 0.0, 0.0)
-    thumb_axis = (0.0, 0.0, inward)
+    thumb_axis = (-inward, 0.0, 0.0)
     palm_bottom = PALM_Z - PALM_SIZE[2] / 2
+    palm_top = PALM_Z + PALM_SIZE[2] / 2
     for finger in FINGERS:
         if finger == "thumb":
-            origin, axis, along = (PALM_SIZE[0] / 2, 0.0, PALM_Z + 0.02), thumb_axis, 0
+            origin = (0.0, inward * (PALM_SIZE[1] / 2 + PHALANX_WIDTH / 2), palm_top - THUMB_FROM_TOP)
+            axis, sign = thumb_axis, 1.0
         else:
-            x = {"index": 0.03, "middle": 0.0, "ring": -0.03}[finger]
-            origin, axis, along = (x, 0.0, palm_bottom), finger_axis, 2
+            origin, axis, sign = (FINGER_X[finger], 0.0, palm_bottom), finger_axis, -1.0
         parent = f"{p}_palm"
         for k, length in enumerate(PHALANX_LENGTH):
             name = f"{p}_{finger}_{k + 1}"
-            link = _phalanx(f"{name}_link", length, along)
+            link = _phalanx(f"{name}_link", length, sign)
             joints.append(
                 Joint(
                     name,
@@ -340,7 +351,7 @@ def _hand(side: str) -> tuple[list[Link], list[Joint]]:
             )
             links.append(link)
             parent = link.name
-            origin = (length, 0.0, 0.0) if along == 0 else (0.0, 0.0, -length)
+            origin = (0.0, 0.0, sign * length)
     # grasp axes in palm coordinates: x = along the fingers (-z), z = palm normal, y = z × x
     x_axis, z_axis = np.array([0.0, 0.0, -1.0]), np.array([0.0, inward, 0.0])
     rot = np.column_stack([x_axis, np.cross(z_axis, x_axis), z_axis])

@@ -112,9 +112,7 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
     commands = commands_for(verb, hand, obj, target)
     ep = Episode(verb, hand, seed, commands)
     required = (obj,) if target is None else (obj, target)
-    config = SceneConfig(
-        num_objects=len(required) + 2, required=required, num_distractors=1, plant=PlantConfig(omega_dt=0.3)
-    )
+    config = SceneConfig(num_objects=len(required) + 2, required=required, num_distractors=1, plant=PlantConfig())
     try:
         scene = build_scene(seed, config)
     except RuntimeError as e:

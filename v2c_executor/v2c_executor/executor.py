@@ -29,6 +29,7 @@ from v2c_executor.primitives import (
     PrimitiveConfig,
     Targets,
     WorldView,
+    min_jerk,
 )
 from v2c_executor.wbc.controller import WbcConfig, WholeBodyController
 from v2c_executor.wbc.model import KinematicModel
@@ -50,13 +51,19 @@ class ExecutorConfig:
         hand_gain: hand task convergence rate (1/s).
         hand_orientation_cost: weight of hand orientation relative to position.
         hand_feedback_limit: largest correction of a hand target for the measured hand's gap to
-            the model's (m).
+            the model's (m). Off by default: the plant's implicit arm servos track within a
+            millimetre, and the correction, an integral action on the measured hand at the hand
+            gain, only pushed a hand blocked by a contact harder into it.
         posture_weight: weight of the home posture task.
         gaze_weight: weight of the head camera gaze task.
         pelvis_weight: weight of keeping the pelvis level (its orientation at the command's start).
         pelvis_position_cost: share of that weight on keeping the pelvis where it was (no crouching).
         com_weight: weight of keeping the CoM over the middle of the feet (the support polygon
             is a hard limit besides).
+        com_shift_time: time over which the CoM target moves from where the CoM is when a
+            command starts to the middle of the feet (s; minimum-jerk). A target that jumps
+            makes the QP jerk the whole body at the first tick, and that impulse rocks the
+            robot heel to toe on its soles (±3 mrad at 3 Hz for 2 s, ±5 mm at the hands).
     """
 
     control_rate: float = 500.0
@@ -65,12 +72,13 @@ class ExecutorConfig:
     reach: float = 1.0
     hand_gain: float = 20.0
     hand_orientation_cost: float = 0.5
-    hand_feedback_limit: float = 0.02
+    hand_feedback_limit: float = 0.0
     posture_weight: float = 1e-3
     gaze_weight: float = 0.02
     pelvis_weight: float = 1.0
     pelvis_position_cost: float = 0.1
     com_weight: float = 1.0
+    com_shift_time: float = 1.5
 
     def __post_init__(self) -> None:
         if self.control_rate < 500.0:
@@ -145,6 +153,8 @@ class Executor:
         self.history: list[Status] = []
         self.current: list[Primitive] = []
         self.balance: list[Task] = []
+        self.com_task: ComTask | None = None
+        self.com_path: tuple[float, np.ndarray, np.ndarray] | None = None
         self.command_text = ""
         q = plant.configuration()
         self.q_cmd = q.copy()
@@ -255,11 +265,13 @@ class Executor:
         pelvis = self.robot.placement(self.robot.spec.pelvis_frame).copy()
         pelvis.rotation = pin.exp3(np.array([0.0, 0.0, pin.log3(pelvis.rotation)[2]]))  # level, same heading
         middle = np.mean([self.robot.placement(s).translation[:2] for s in self.robot.spec.soles], axis=0)
+        self.com_task = ComTask(self.robot.com[:2].copy(), weight=c.com_weight)
+        self.com_path = (self.plant.time, self.robot.com[:2].copy(), middle)
         self.balance = [
             FramePoseTask(
                 self.robot.spec.pelvis_frame, pelvis, position_cost=c.pelvis_position_cost, weight=c.pelvis_weight
             ),
-            ComTask(middle, weight=c.com_weight),
+            self.com_task,
         ]
         self.targets = Targets(hands=self._hands_at(self.q_cmd, q), synergy=dict(self.synergy))
         self.status = Status(RUNNING, text, steps[0].name, queued=len(self.queue))
@@ -334,6 +346,10 @@ class Executor:
                 gap *= c.hand_feedback_limit / norm
             target = pin.SE3(pose.rotation, pose.translation + gap)
             tasks.append(FramePoseTask(frame, target, orientation_cost=c.hand_orientation_cost, gain=c.hand_gain))
+        if self.com_path is not None:
+            t0, start, end = self.com_path
+            s = min_jerk((self.plant.time - t0) / c.com_shift_time)
+            self.com_task.target_xy = (1 - s) * start + s * end
         tasks += [self.posture, *self.balance]
         if self.targets.gaze is not None:
             tasks.append(GazeTask(self.robot.spec.camera_frame, self.targets.gaze, weight=c.gaze_weight))

@@ -66,7 +66,7 @@ class ExecutorNode(Node):
             "com_margin": self.declare_parameter("com_margin", 0.03).value,
             "reach": self.declare_parameter("reach", 1.0).value,
             "speed": self.declare_parameter("speed", PrimitiveConfig.speed).value,
-            "servo_omega_dt": self.declare_parameter("servo_omega_dt", 0.3).value,
+            "servo_omega_dt": self.declare_parameter("servo_omega_dt", PlantConfig.omega_dt).value,
         }
         if p["camera_rate"] <= 0 or p["loop_period"] <= 0:
             raise StartupError("camera_rate and loop_period must be positive")
@@ -78,7 +78,7 @@ class ExecutorNode(Node):
                 reach=p["reach"],
                 hand_gain=p["hand_gain"],
             )
-            # omega_dt 0.3: v2c_sim's default 0.5 lets the arm servos chatter with the arm reaching forward
+            # omega_dt bounds the explicit (waist, neck, finger) servos; legs and arms are implicit
             plant = PlantConfig(omega_dt=p["servo_omega_dt"])
             self.scene = build_scene(int(p["seed"]), SceneConfig(num_objects=int(p["num_objects"]), plant=plant))
         except (ValueError, RuntimeError) as e:

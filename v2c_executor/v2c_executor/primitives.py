@@ -62,8 +62,8 @@ class PrimitiveConfig:
     via_tolerance: float = 0.05
     pregrasp: float = 0.10
     grasp_clearance: float = 0.0
-    finger_offset: float = 0.015
-    support_clearance: float = 0.06
+    finger_offset: float = 0.006
+    support_clearance: float = 0.05
     lift: float = 0.10
     hand_time: float = 0.6
     place_settle: float = 0.4
@@ -271,33 +271,60 @@ the body's middle and a little forward, as the hands are held at the home postur
 inward), so the palm meets the object from its outer side with the forearm behind it."""
 
 
+HANDLE_AVOID = np.radians(75.0)
+"""How far (rad) a side grasp of a vessel with a handle may turn its approach away from the hand's
+natural direction to keep the handle clear of the palm, thumb and fingers."""
+
+
+def _horizontal(v: np.ndarray) -> np.ndarray:
+    v = np.array([v[0], v[1], 0.0])
+    return v / (np.linalg.norm(v) + 1e-12)
+
+
 def grasp_pose(obj: DetectedObject, side: str) -> pin.SE3:
     """Side-grasp frame pose (world) for one hand on a perceived object.
 
+    What is grasped: the largest wrap-grasp (``w-grasp``) region; for a round vessel without one
+    (a cup: its ``grasp`` region is a handle, too thin and too far out for the hand to close on)
+    the body itself; else the largest ``grasp`` region; else the whole object.
+
     The palm faces the object from the hand's natural direction (:data:`NATURAL_APPROACH`):
     along it for round objects (cylinder, sphere), along the box face normal closest to it for
-    boxes. The palm sits on the surface: the centre of the grasp region (of the object when no
-    grasp region was seen) moved back along the approach by the object's half depth there. The
-    flexion axis y is vertical, signed so that the thumb (which sticks out along -y of the right
-    grasp frame and +y of the left one) points up, away from the table; the fingers point forward.
+    boxes. A cup's approach turns (by at most :data:`HANDLE_AVOID`) so that its handle points as
+    far away from the palm as possible. The palm sits on the surface: the centre of the grasp
+    region moved back along the approach by the object's radius (round) or half depth (box).
+    The flexion axis y is vertical, signed so that y points down for the right hand and up for
+    the left (the hands mirror each other); the fingers point forward, the thumb back.
     """
     rot = np.asarray(obj.rotation, float)
-    parts = obj.parts_of("grasp") + obj.parts_of("w-grasp")
+    wrap = obj.parts_of("w-grasp")
+    handles = obj.parts_of("grasp")
+    round_ = obj.shape in ("cylinder", "sphere")
+    vessel = round_ and not wrap and bool(obj.parts_of("contain"))
+    parts = wrap or ([] if vessel else handles)
     if parts:
         part = max(parts, key=lambda p: p.pixel_count)
         centre, extent = np.asarray(part.position, float), np.asarray(part.extent, float)
     else:
         centre, extent = np.asarray(obj.position, float), np.asarray(obj.extent, float)
     natural = NATURAL_APPROACH[side]
-    if obj.shape in ("cylinder", "sphere"):
+    if round_:
         z = natural
+        if vessel and handles:
+            handle = _horizontal(np.asarray(max(handles, key=lambda p: p.pixel_count).position) - obj.position)
+            angles = np.linspace(-HANDLE_AVOID, HANDLE_AVOID, 31)
+            cands = [pin.exp3(np.array([0.0, 0.0, a])) @ natural for a in angles]
+            z = max(cands, key=lambda c: float(c @ handle) + 0.3 * float(c @ natural))
+        # the round body's radius: its smaller horizontal extent (a handle lengthens the other)
+        horizontal = [float(extent[k]) for k in range(3) if abs(rot[2, k]) < 0.5] or [float(extent[0])]
+        depth = 0.5 * min(horizontal)
     else:
         faces = [sign * rot[:, k] for k in range(3) for sign in (1.0, -1.0) if abs(rot[2, k]) < 0.5]
         z = max(faces, key=lambda a: float(a @ natural)) if faces else natural
-        z = np.array([z[0], z[1], 0.0]) / (np.linalg.norm(z[:2]) + 1e-12)
+        z = _horizontal(z)
+        depth = 0.5 * float(np.abs(rot.T @ z) @ extent)
     y = np.array([0.0, 0.0, -1.0 if side == "right" else 1.0])
     x = np.cross(y, z)
-    depth = 0.5 * float(np.abs(rot.T @ z) @ extent)
     return pin.SE3(np.column_stack([x, y, z]), centre - depth * z)
 
 

@@ -7,16 +7,25 @@ one synergy value per hand (0 open .. 1 closed).
 
 Two servo kinds, both running at the physics rate:
 
-* The ankle joints (4, ``PlantConfig.implicit_joints``): PyBullet's constraint-based position
-  motors (``POSITION_CONTROL``), solved implicitly together with the sole contacts, with
+* The leg and arm joints (26, ``PlantConfig.implicit_joints``): PyBullet's constraint-based
+  position motors (``POSITION_CONTROL``), solved implicitly together with the contacts, with
   ``implicit_position_gain`` / ``implicit_velocity_gain`` and each joint's effort limit. An
-  implicit servo stays stable however stiff, and the ankles need that: they carry the whole body,
-  and an explicit PD stable for the light foot alone cannot damp the body's sway on the ankles
-  at 1 ms. (Making every leg joint implicit also works but costs 30 % more per step; each
-  implicit joint adds solver rows.)
-* All other joints: explicit PD in torque control, ``tau = Kp (q* - q) - Kd q̇`` clipped to the
-  effort limit (cheap: no solver rows). With ``m_j`` the joint's effective inertia at the home
-  posture (1 / diagonal of the inverse floating-base joint-space mass matrix, kg·m²) and ``dt``
+  implicit servo stays stable however stiff. The legs need that: they carry the whole body, and
+  the explicit gains below come from each joint's inertia in the *free-floating* mass matrix,
+  which for a leg joint is only the light limb's; standing, the joint carries the body, so an
+  explicit knee or hip servo is underdamped (damping ratio ≈ 0.07) and the body sways on its
+  knees. The arms need it too: an explicit wrist servo, stable at the home posture, limit-cycles
+  with its torque saturated once the arm reaches forward (the wrist pitch then lags its target
+  by 60 mrad and the hand by 1-2 cm: the "±1.3 cm arm shake"); implicit arm servos track within
+  1 mm. This costs about twice the physics time of implicit ankles alone (0.7 vs 0.32 ms a step;
+  each implicit joint adds solver rows).
+* All other joints: explicit PD in torque control with gravity compensation,
+  ``tau = Kp (q* - q) - Kd q̇ + g(q)`` clipped to the effort limit (cheap: no solver rows).
+  ``g`` is the torque that holds each joint's subtree against gravity (Pinocchio's generalized
+  gravity of the floating-base model at the measured configuration, exact for the waist, neck and
+  fingers, whose subtrees do not contain the base; refreshed every
+  ``PlantConfig.gravity_period`` steps), so that these servos do not sag by their gravity
+  torque over ``Kp``. With ``m_j`` the joint's effective inertia at the home posture (1 / diagonal of the inverse floating-base joint-space mass matrix, kg·m²) and ``dt``
   the time step: ``Kp = min(effort / saturation_angle, (omega_dt / dt)² m_j)`` (as stiff as the
   effort allows unless that makes the joint's own mode too fast for the explicit step, which
   binds for wrists and fingers) and ``Kd = damping_dt · m_j / dt``.
@@ -28,6 +37,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 import pybullet as pb
 
 from robot_description import humanoid as H
@@ -48,17 +58,23 @@ class PlantConfig:
         omega_dt: upper bound of (explicit servo natural frequency × time step) for a joint alone.
         damping_dt: explicit Kd as a fraction of ``m_j / dt``.
         sole_friction: lateral friction coefficient of the feet.
+        gravity_compensation: add the gravity torque to the explicit servos.
+        gravity_period: physics steps between updates of that torque.
     """
 
     base_xy: tuple[float, float] = (0.0, 0.0)
     base_yaw: float = 0.0
-    implicit_joints: tuple[str, ...] = tuple(f"{s}_ankle_{a}" for s in H.SIDES for a in ("pitch", "roll"))
+    implicit_joints: tuple[str, ...] = tuple(
+        j for g in ("left_leg", "right_leg", "left_arm", "right_arm") for j in H.JOINT_GROUPS[g]
+    )
     implicit_position_gain: float = 0.3
     implicit_velocity_gain: float = 1.0
     saturation_angle: float = 0.03
     omega_dt: float = 0.5
     damping_dt: float = 0.5
     sole_friction: float = 1.0
+    gravity_compensation: bool = True
+    gravity_period: int = 5
 
     def __post_init__(self) -> None:
         unknown = set(self.implicit_joints) - set(H.JOINT_NAMES)
@@ -137,6 +153,10 @@ class RobotPlant:
         self.reset_posture(H.HOME_POSTURE)  # also sets self.targets
         self.kp, self.kd = self._gains()
         self._pushes: list[tuple[int, np.ndarray, int]] = []
+        self._pin_model = pin.buildModelFromUrdf(str(H.urdf_path()), pin.JointModelFreeFlyer())
+        self._pin_data = self._pin_model.createData()
+        self._gravity = np.zeros(len(self.joint_names))
+        self._steps = 0
         world.add_pre_step(self._control)
         if label:
             world.label(self.body, "robot")
@@ -200,7 +220,16 @@ class RobotPlant:
         states = pb.getJointStates(self.body, self._index, physicsClientId=c)
         q = np.fromiter((s[0] for s in states), float, len(states))
         qd = np.fromiter((s[1] for s in states), float, len(states))
-        tau = np.clip(self.kp * (self.targets - q) - self.kd * qd, -self.effort_limit, self.effort_limit)
+        if self.config.gravity_compensation and self._steps % self.config.gravity_period == 0:
+            pos, quat = pose_to_pos_quat(self.base_pose())
+            config = np.concatenate([pos, quat, q])
+            self._gravity = np.where(
+                self._implicit, 0.0, pin.computeGeneralizedGravity(self._pin_model, self._pin_data, config)[6:]
+            )
+        self._steps += 1
+        tau = np.clip(
+            self.kp * (self.targets - q) - self.kd * qd + self._gravity, -self.effort_limit, self.effort_limit
+        )
         imp = self._implicit
         self._effort = np.where(imp, [s[3] for s in states], tau)
         pb.setJointMotorControlArray(

@@ -214,10 +214,10 @@
     <inertial>
       <origin xyz="0 0 -0.07" rpy="0 0 0"/>
       <mass value="0.5"/>
-      <inertia ixx="0.00046770833333333343" ixy="0" ixz="0" iyy="0.0007541666666666668" iyz="0" izz="0.00038854166666666665"/>
+      <inertia ixx="0.00046770833333333343" ixy="0" ixz="0" iyy="0.0006510416666666666" iyz="0" izz="0.0002854166666666667"/>
     </inertial>
-    <visual name="left_palm_v0"><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><box size="0.09 0.035 0.1"/></geometry><material name="left_palm_m"><color rgba="0.25 0.25 0.28 1.0"/></material></visual>
-    <collision name="left_palm_c0"><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><box size="0.09 0.035 0.1"/></geometry></collision>
+    <visual name="left_palm_v0"><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><box size="0.075 0.035 0.1"/></geometry><material name="left_palm_m"><color rgba="0.25 0.25 0.28 1.0"/></material></visual>
+    <collision name="left_palm_c0"><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><box size="0.075 0.035 0.1"/></geometry></collision>
   </link>
   <link name="left_grasp">
     <inertial>
@@ -282,21 +282,21 @@
   </link>
   <link name="left_thumb_1_link">
     <inertial>
-      <origin xyz="0.0225 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0 0.0225" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="1.6199999999999997e-06" ixy="0" ixz="0" iyy="5.872499999999999e-06" iyz="0" izz="5.872499999999999e-06"/>
+      <inertia ixx="5.872499999999999e-06" ixy="0" ixz="0" iyy="5.872499999999999e-06" iyz="0" izz="1.6199999999999997e-06"/>
     </inertial>
-    <visual name="left_thumb_1_link_v0"><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.018 0.018"/></geometry><material name="left_thumb_1_link_m"><color rgba="0.9 0.45 0.1 1.0"/></material></visual>
-    <collision name="left_thumb_1_link_c0"><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.018 0.018"/></geometry></collision>
+    <visual name="left_thumb_1_link_v0"><origin xyz="0 0 0.0225" rpy="0 0 0"/><geometry><box size="0.018 0.018 0.045"/></geometry><material name="left_thumb_1_link_m"><color rgba="0.9 0.45 0.1 1.0"/></material></visual>
+    <collision name="left_thumb_1_link_c0"><origin xyz="0 0 0.0225" rpy="0 0 0"/><geometry><box size="0.018 0.018 0.045"/></geometry></collision>
   </link>
   <link name="left_thumb_2_link">
     <inertial>
-      <origin xyz="0.0175 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0 0.0175" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="1.6199999999999997e-06" ixy="0" ixz="0" iyy="3.872500000000001e-06" iyz="0" izz="3.872500000000001e-06"/>
+      <inertia ixx="3.872500000000001e-06" ixy="0" ixz="0" iyy="3.872500000000001e-06" iyz="0" izz="1.6199999999999997e-06"/>
     </inertial>
-    <visual name="left_thumb_2_link_v0"><origin xyz="0.0175 0 0" rpy="0 0 0"/><geometry><box size="0.035 0.018 0.018"/></geometry><material name="left_thumb_2_link_m"><color rgba="0.9 0.45 0.1 1.0"/></material></visual>
-    <collision name="left_thumb_2_link_c0"><origin xyz="0.0175 0 0" rpy="0 0 0"/><geometry><box size="0.035 0.018 0.018"/></geometry></collision>
+    <visual name="left_thumb_2_link_v0"><origin xyz="0 0 0.0175" rpy="0 0 0"/><geometry><box size="0.018 0.018 0.035"/></geometry><material name="left_thumb_2_link_m"><color rgba="0.9 0.45 0.1 1.0"/></material></visual>
+    <collision name="left_thumb_2_link_c0"><origin xyz="0 0 0.0175" rpy="0 0 0"/><geometry><box size="0.018 0.018 0.035"/></geometry></collision>
   </link>
   <link name="neck_link">
     <inertial>
@@ -381,10 +381,10 @@
     <inertial>
       <origin xyz="0 0 -0.07" rpy="0 0 0"/>
       <mass value="0.5"/>
-      <inertia ixx="0.00046770833333333343" ixy="0" ixz="0" iyy="0.0007541666666666668" iyz="0" izz="0.00038854166666666665"/>
+      <inertia ixx="0.00046770833333333343" ixy="0" ixz="0" iyy="0.0006510416666666666" iyz="0" izz="0.0002854166666666667"/>
     </inertial>
-    <visual name="right_palm_v0"><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><box size="0.09 0.035 0.1"/></geometry><material name="right_palm_m"><color rgba="0.25 0.25 0.28 1.0"/></material></visual>
-    <collision name="right_palm_c0"><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><box size="0.09 0.035 0.1"/></geometry></collision>
+    <visual name="right_palm_v0"><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><box size="0.075 0.035 0.1"/></geometry><material name="right_palm_m"><color rgba="0.25 0.25 0.28 1.0"/></material></visual>
+    <collision name="right_palm_c0"><origin xyz="0 0 -0.07" rpy="0 0 0"/><geometry><box size="0.075 0.035 0.1"/></geometry></collision>
   </link>
   <link name="right_grasp">
     <inertial>
@@ -449,21 +449,21 @@
   </link>
   <link name="right_thumb_1_link">
     <inertial>
-      <origin xyz="0.0225 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0 0.0225" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="1.6199999999999997e-06" ixy="0" ixz="0" iyy="5.872499999999999e-06" iyz="0" izz="5.872499999999999e-06"/>
+      <inertia ixx="5.872499999999999e-06" ixy="0" ixz="0" iyy="5.872499999999999e-06" iyz="0" izz="1.6199999999999997e-06"/>
     </inertial>
-    <visual name="right_thumb_1_link_v0"><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.018 0.018"/></geometry><material name="right_thumb_1_link_m"><color rgba="0.9 0.45 0.1 1.0"/></material></visual>
-    <collision name="right_thumb_1_link_c0"><origin xyz="0.0225 0 0" rpy="0 0 0"/><geometry><box size="0.045 0.018 0.018"/></geometry></collision>
+    <visual name="right_thumb_1_link_v0"><origin xyz="0 0 0.0225" rpy="0 0 0"/><geometry><box size="0.018 0.018 0.045"/></geometry><material name="right_thumb_1_link_m"><color rgba="0.9 0.45 0.1 1.0"/></material></visual>
+    <collision name="right_thumb_1_link_c0"><origin xyz="0 0 0.0225" rpy="0 0 0"/><geometry><box size="0.018 0.018 0.045"/></geometry></collision>
   </link>
   <link name="right_thumb_2_link">
     <inertial>
-      <origin xyz="0.0175 0 0" rpy="0 0 0"/>
+      <origin xyz="0 0 0.0175" rpy="0 0 0"/>
       <mass value="0.03"/>
-      <inertia ixx="1.6199999999999997e-06" ixy="0" ixz="0" iyy="3.872500000000001e-06" iyz="0" izz="3.872500000000001e-06"/>
+      <inertia ixx="3.872500000000001e-06" ixy="0" ixz="0" iyy="3.872500000000001e-06" iyz="0" izz="1.6199999999999997e-06"/>
     </inertial>
-    <visual name="right_thumb_2_link_v0"><origin xyz="0.0175 0 0" rpy="0 0 0"/><geometry><box size="0.035 0.018 0.018"/></geometry><material name="right_thumb_2_link_m"><color rgba="0.9 0.45 0.1 1.0"/></material></visual>
-    <collision name="right_thumb_2_link_c0"><origin xyz="0.0175 0 0" rpy="0 0 0"/><geometry><box size="0.035 0.018 0.018"/></geometry></collision>
+    <visual name="right_thumb_2_link_v0"><origin xyz="0 0 0.0175" rpy="0 0 0"/><geometry><box size="0.018 0.018 0.035"/></geometry><material name="right_thumb_2_link_m"><color rgba="0.9 0.45 0.1 1.0"/></material></visual>
+    <collision name="right_thumb_2_link_c0"><origin xyz="0 0 0.0175" rpy="0 0 0"/><geometry><box size="0.018 0.018 0.035"/></geometry></collision>
   </link>
   <joint name="left_hip_yaw" type="revolute">
     <parent link="pelvis"/>
@@ -630,9 +630,9 @@
   <joint name="left_index_1" type="revolute">
     <parent link="left_palm"/>
     <child link="left_index_1_link"/>
-    <origin xyz="0.03 0 -0.12000000000000001" rpy="0 0 0"/>
+    <origin xyz="0.025 0 -0.12000000000000001" rpy="0 0 0"/>
     <axis xyz="-1.0 0 0"/>
-    <limit lower="0" upper="1.4" effort="5.0" velocity="3.0"/>
+    <limit lower="0" upper="1.8" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="left_index_2" type="revolute">
     <parent link="left_index_1_link"/>
@@ -646,7 +646,7 @@
     <child link="left_middle_1_link"/>
     <origin xyz="0 0 -0.12000000000000001" rpy="0 0 0"/>
     <axis xyz="-1.0 0 0"/>
-    <limit lower="0" upper="1.4" effort="5.0" velocity="3.0"/>
+    <limit lower="0" upper="1.8" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="left_middle_2" type="revolute">
     <parent link="left_middle_1_link"/>
@@ -658,9 +658,9 @@
   <joint name="left_ring_1" type="revolute">
     <parent link="left_palm"/>
     <child link="left_ring_1_link"/>
-    <origin xyz="-0.03 0 -0.12000000000000001" rpy="0 0 0"/>
+    <origin xyz="-0.025 0 -0.12000000000000001" rpy="0 0 0"/>
     <axis xyz="-1.0 0 0"/>
-    <limit lower="0" upper="1.4" effort="5.0" velocity="3.0"/>
+    <limit lower="0" upper="1.8" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="left_ring_2" type="revolute">
     <parent link="left_ring_1_link"/>
@@ -672,16 +672,16 @@
   <joint name="left_thumb_1" type="revolute">
     <parent link="left_palm"/>
     <child link="left_thumb_1_link"/>
-    <origin xyz="0.045 0 -0.05" rpy="0 0 0"/>
-    <axis xyz="0 0 -1.0"/>
-    <limit lower="0" upper="1.0" effort="5.0" velocity="3.0"/>
+    <origin xyz="0 -0.026500000000000003 -0.032" rpy="0 0 0"/>
+    <axis xyz="1.0 0 0"/>
+    <limit lower="0" upper="2.2" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="left_thumb_2" type="revolute">
     <parent link="left_thumb_1_link"/>
     <child link="left_thumb_2_link"/>
-    <origin xyz="0.045 0 0" rpy="0 0 0"/>
-    <axis xyz="0 0 -1.0"/>
-    <limit lower="0" upper="0.8" effort="5.0" velocity="3.0"/>
+    <origin xyz="0 0 0.045" rpy="0 0 0"/>
+    <axis xyz="1.0 0 0"/>
+    <limit lower="0" upper="1.2" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="neck_yaw" type="revolute">
     <parent link="torso"/>
@@ -759,9 +759,9 @@
   <joint name="right_index_1" type="revolute">
     <parent link="right_palm"/>
     <child link="right_index_1_link"/>
-    <origin xyz="0.03 0 -0.12000000000000001" rpy="0 0 0"/>
+    <origin xyz="0.025 0 -0.12000000000000001" rpy="0 0 0"/>
     <axis xyz="1.0 0 0"/>
-    <limit lower="0" upper="1.4" effort="5.0" velocity="3.0"/>
+    <limit lower="0" upper="1.8" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="right_index_2" type="revolute">
     <parent link="right_index_1_link"/>
@@ -775,7 +775,7 @@
     <child link="right_middle_1_link"/>
     <origin xyz="0 0 -0.12000000000000001" rpy="0 0 0"/>
     <axis xyz="1.0 0 0"/>
-    <limit lower="0" upper="1.4" effort="5.0" velocity="3.0"/>
+    <limit lower="0" upper="1.8" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="right_middle_2" type="revolute">
     <parent link="right_middle_1_link"/>
@@ -787,9 +787,9 @@
   <joint name="right_ring_1" type="revolute">
     <parent link="right_palm"/>
     <child link="right_ring_1_link"/>
-    <origin xyz="-0.03 0 -0.12000000000000001" rpy="0 0 0"/>
+    <origin xyz="-0.025 0 -0.12000000000000001" rpy="0 0 0"/>
     <axis xyz="1.0 0 0"/>
-    <limit lower="0" upper="1.4" effort="5.0" velocity="3.0"/>
+    <limit lower="0" upper="1.8" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="right_ring_2" type="revolute">
     <parent link="right_ring_1_link"/>
@@ -801,15 +801,15 @@
   <joint name="right_thumb_1" type="revolute">
     <parent link="right_palm"/>
     <child link="right_thumb_1_link"/>
-    <origin xyz="0.045 0 -0.05" rpy="0 0 0"/>
-    <axis xyz="0 0 1.0"/>
-    <limit lower="0" upper="1.0" effort="5.0" velocity="3.0"/>
+    <origin xyz="0 0.026500000000000003 -0.032" rpy="0 0 0"/>
+    <axis xyz="-1.0 0 0"/>
+    <limit lower="0" upper="2.2" effort="5.0" velocity="3.0"/>
   </joint>
   <joint name="right_thumb_2" type="revolute">
     <parent link="right_thumb_1_link"/>
     <child link="right_thumb_2_link"/>
-    <origin xyz="0.045 0 0" rpy="0 0 0"/>
-    <axis xyz="0 0 1.0"/>
-    <limit lower="0" upper="0.8" effort="5.0" velocity="3.0"/>
+    <origin xyz="0 0 0.045" rpy="0 0 0"/>
+    <axis xyz="-1.0 0 0"/>
+    <limit lower="0" upper="1.2" effort="5.0" velocity="3.0"/>
   </joint>
 </robot>
