@@ -7,7 +7,7 @@ one synergy value per hand (0 open .. 1 closed).
 
 Two servo kinds, both running at the physics rate:
 
-* The leg and arm joints (26, ``PlantConfig.implicit_joints``): PyBullet's constraint-based
+* The 30 body joints (``PlantConfig.implicit_joints``): PyBullet's constraint-based
   position motors (``POSITION_CONTROL``), solved implicitly together with the contacts, with
   ``implicit_position_gain`` / ``implicit_velocity_gain`` and each joint's effort limit. An
   implicit servo stays stable however stiff. The legs need that: they carry the whole body, and
@@ -17,13 +17,15 @@ Two servo kinds, both running at the physics rate:
   knees. The arms need it too: an explicit wrist servo, stable at the home posture, limit-cycles
   with its torque saturated once the arm reaches forward (the wrist pitch then lags its target
   by 60 mrad and the hand by 1-2 cm: the "±1.3 cm arm shake"); implicit arm servos track within
-  1 mm. This costs about twice the physics time of implicit ankles alone (0.7 vs 0.32 ms a step;
-  each implicit joint adds solver rows).
-* All other joints: explicit PD in torque control with gravity compensation,
+  1 mm. The waist and neck servos did the same with an arm reaching across the body (the neck yaw
+  50 mrad off, the waist roll 50 mrad, and the robot fell). All implicit costs about 2.5 times
+  the physics time of implicit ankles alone (0.8 vs 0.32 ms a step; each implicit joint adds
+  solver rows).
+* The finger joints: explicit PD in torque control with gravity compensation,
   ``tau = Kp (q* - q) - Kd q̇ + g(q)`` clipped to the effort limit (cheap: no solver rows).
   ``g`` is the torque that holds each joint's subtree against gravity (Pinocchio's generalized
-  gravity of the floating-base model at the measured configuration, exact for the waist, neck and
-  fingers, whose subtrees do not contain the base; refreshed every
+  gravity of the floating-base model at the measured configuration, exact for the fingers, whose
+  subtrees do not contain the base; refreshed every
   ``PlantConfig.gravity_period`` steps), so that these servos do not sag by their gravity
   torque over ``Kp``. With ``m_j`` the joint's effective inertia at the home posture (1 / diagonal of the inverse floating-base joint-space mass matrix, kg·m²) and ``dt``
   the time step: ``Kp = min(effort / saturation_angle, (omega_dt / dt)² m_j)`` (as stiff as the
@@ -64,9 +66,7 @@ class PlantConfig:
 
     base_xy: tuple[float, float] = (0.0, 0.0)
     base_yaw: float = 0.0
-    implicit_joints: tuple[str, ...] = tuple(
-        j for g in ("left_leg", "right_leg", "left_arm", "right_arm") for j in H.JOINT_GROUPS[g]
-    )
+    implicit_joints: tuple[str, ...] = tuple(H.BODY_JOINTS)
     implicit_position_gain: float = 0.3
     implicit_velocity_gain: float = 1.0
     saturation_angle: float = 0.03
