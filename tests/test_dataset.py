@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from robot_description import catalog as C
 from v2c_common.annotations import read_annotations
 from v2c_common.language import parse
-from v2c_translator.dataset.catalog import SHOWN_VERBS, TASK_BY_TEXT, TASKS
+from v2c_translator.dataset.catalog import CATALOG, HANDLING, SHOWN_VERBS, TASK_BY_TEXT, TASKS, stage_parts
 from v2c_translator.dataset.cli import main as cli_main
 from v2c_translator.dataset.generate import (
     PRESETS,
@@ -41,6 +42,23 @@ def test_every_task_is_a_command_of_the_language() -> None:
         assert c.actionable and c.verb in SHOWN_VERBS
         if c.verb in ("pour", "transfer"):
             assert c.target and task.target == c.target_name
+
+
+def test_objects_are_robot_description_models() -> None:
+    """One object catalog: every SIM-V2C object is a robot_description model, turned to face the
+    demonstrator; the robot world's objects are the same models, not copies."""
+    for name, obj in CATALOG.items():
+        spec = C.OBJECTS[name]
+        assert obj.parts == stage_parts(C.model_parts(name), HANDLING[name].yaw)
+        assert obj.mass == spec.mass and obj.height == pytest.approx(spec.size[2], abs=1e-4)
+        assert spec.name in spec.command_names
+        if name in ("cup", "bowl", "pan", "plate"):  # pour, stir and transfer targets
+            assert 0 < obj.inner_radius < spec.opening
+    assert {"cup", "bowl", "pan", "plate", "milk box", "bottle", "knife", "kettle", "egg"} <= set(C.CATALOG)
+    assert C.OBJECTS["cereal box"].urdf is None  # shown by demonstrations only
+    pan, kettle = CATALOG["pan"], CATALOG["kettle"]
+    assert pan.grasp[1] > pan.side and kettle.grasp[1] > 0 > kettle.mouth[1]  # handles toward the demonstrator
+    assert len(pan.circles) == 2 and pan.radius > pan.circles[0][2]  # the handle has its own footprint
 
 
 def test_default_plan_follows_iit_v2c(iit_v2c_dev: Path) -> None:
@@ -184,14 +202,24 @@ def test_presets_order_difficulty(iit_v2c_dev: Path) -> None:
         scenes = [build_scene(p, config) for p in plan_corpus(config, 4, iit_v2c_dev)]
         yaws = [abs(math.atan2(-s.camera.eye[0], s.camera.target[1] - s.camera.eye[1])) for s in scenes]
         distractors = [sum(o.distractor for o in s.objects) for s in scenes]
-        heights = [s.proportions.height for s in scenes]
-        return max(yaws), float(np.mean(distractors)), float(np.ptp(heights))
+        girth = [s.proportions.girth for s in scenes]
+        return max(yaws), float(np.mean(distractors)), float(np.ptp(girth))
 
     easy, standard, hard = (spread(n) for n in ("easy", "standard", "hard"))
     assert easy[0] < standard[0] < hard[0]
     assert easy[1] < standard[1] < hard[1]
     assert easy[2] < standard[2] < hard[2]
     assert math.degrees(standard[0]) > 10  # the ±15° yaw range is used
+
+
+def test_standard_body_proportions_span_30_percent(iit_v2c_dev: Path) -> None:
+    config = replace(PRESETS["standard"], clips=240)
+    body = [build_scene(p, config).proportions for p in plan_corpus(config, 5, iit_v2c_dev)]
+    girth = [b.girth for b in body]
+    assert min(girth) < 0.78 and max(girth) > 1.22 and min(girth) >= 0.7 and max(girth) <= 1.3
+    for b in body:  # lengths within the adult range the IK reaches the table with
+        assert 0.9 <= b.height <= 1.1 and 0.9 <= b.arm <= 1.1
+        assert b.shoulder == pytest.approx(1 + (b.girth - 1) / 2, abs=1e-4)
 
 
 def test_push_clip_audit_is_json(iit_v2c_dev: Path) -> None:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import xml.etree.ElementTree as ET
+
 import numpy as np
 import pytest
 
@@ -13,11 +15,12 @@ from v2c_sim.human import (
     Part,
     decimate_triangles,
     human_urdf_path,
+    human_urdf_text,
     idle_wander,
     min_jerk,
     wander_offset,
 )
-from v2c_translator.dataset.catalog import container_parts
+from v2c_translator.dataset.catalog import CATALOG
 
 
 def test_urdf_found() -> None:
@@ -65,6 +68,22 @@ def test_proportions_scale_the_arm() -> None:
         BodyProportions(arm=2.0)
 
 
+def test_girth_widens_the_body_not_its_kinematics() -> None:
+    slim, heavy = BodyProportions(girth=0.7), BodyProportions(girth=1.3)
+    assert human_urdf_text(slim) != human_urdf_text(heavy)
+    with DemoStage() as stage:
+        a = stage.add_human((0.0, 0.4, 1.0), proportions=slim)
+        b = stage.add_human((0.0, 0.4, 1.0), proportions=heavy)
+        for h in HANDS:  # same joint chain: the hands are where they were
+            np.testing.assert_allclose(a.grip_position(h), b.grip_position(h), atol=1e-9)
+    mesh = {
+        p: ET.fromstring(human_urdf_text(p)).find("link[@name='middle_thorax']/visual/geometry/mesh")
+        for p in (slim, heavy)
+    }
+    (sx0, sy0, sz0), (sx1, sy1, sz1) = ([float(v) for v in m.get("scale").split()] for m in mesh.values())
+    assert sy0 == pytest.approx(sy1) and sx1 / sx0 == pytest.approx(1.3 / 0.7) and sz1 / sz0 == pytest.approx(1.3 / 0.7)
+
+
 def test_ik_reaches_table_targets_within_limits() -> None:
     with DemoStage() as stage:
         human = stage.add_human((0.0, 0.42, 1.0))
@@ -110,13 +129,14 @@ def test_stage_renders_the_human() -> None:
 def test_particles_fall_into_a_container() -> None:
     with DemoStage() as stage:
         stage.add_body([Part("box", (1.0, 1.0, 0.1))], (0, 0, -0.05))
-        cup = stage.add_body(container_parts(0.05, 0.09, (1, 1, 1, 1)), (0, 0, 0.0), mass=0.3)
+        bowl = CATALOG["bowl"]  # robot_description's bowl, as the demonstrations build it
+        cup = stage.add_body(bowl.parts, (0, 0, 0.0), mass=bowl.mass)
         rng = np.random.default_rng(0)
         drops = np.column_stack([rng.uniform(-0.01, 0.01, (20, 2)), np.linspace(0.15, 0.4, 20)])
         ids = stage.add_particles(drops, 0.006, (1, 1, 1, 1))
         missed = stage.add_particles(np.array([[0.2, 0.0, 0.2]]), 0.006, (1, 1, 1, 1))
         stage.step(1.5)
         pos = stage.positions(ids)
-        assert np.all(np.hypot(pos[:, 0], pos[:, 1]) < 0.045) and np.all(pos[:, 2] < 0.09)
+        assert np.all(np.hypot(pos[:, 0], pos[:, 1]) < bowl.inner_radius + 0.004) and np.all(pos[:, 2] < bowl.height)
         assert stage.positions(missed)[0, 2] < 0.01  # outside: on the ground
         assert np.linalg.norm(stage.pose(cup)[0]) < 0.01

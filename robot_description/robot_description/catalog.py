@@ -1,5 +1,11 @@
 """The kitchen object catalog: names as they appear in commands, affordance parts, masses, sizes,
-grasp poses, and the generated URDF of each object (``urdf/objects/<name>.urdf``).
+colours, grasp poses, and the generated URDF of each object (``urdf/objects/<name>.urdf``).
+
+It is the one source of object geometry in v2c: the robot world spawns the objects of
+:data:`CATALOG` from their URDFs, and the SIM-V2C human demonstrations
+(``v2c_translator.dataset``) build every object of :data:`OBJECTS` from :func:`model_parts`.
+:data:`OBJECTS` adds to :data:`CATALOG` the objects only the demonstrations show (cereal box,
+bread, ...); they have no URDF (``urdf`` is ``None``).
 
 Regenerate the committed object URDFs with ``python -m robot_description.catalog``.
 
@@ -21,6 +27,7 @@ import numpy as np
 
 from robot_description.objects import (
     Part,
+    Rgba,
     box,
     cylinder,
     horizontal_rod,
@@ -93,7 +100,9 @@ class ObjectSpec:
         scale_range: (min, max) uniform scale the scene generator may draw.
         grasps: the hand poses that grasp it.
         hands: the hand words that may grasp it (``righthand``/``lefthand``/``bothhand``).
-        urdf: path of the generated URDF.
+        urdf: path of the generated URDF; ``None`` for the objects only demonstrations show.
+        opening: radius of the free area inside its rim at scale 1 (m): the inside of an open
+            container, the flat top of a plate; 0 when it has none.
     """
 
     name: str
@@ -104,7 +113,8 @@ class ObjectSpec:
     scale_range: tuple[float, float]
     grasps: tuple[GraspPose, ...]
     hands: tuple[str, ...]
-    urdf: Path
+    urdf: Path | None
+    opening: float = 0.0
 
     @property
     def size(self) -> Vec3:
@@ -159,6 +169,21 @@ def _cup_parts(radius: float, height: float, wall: float, color: tuple[float, fl
     return (body, handle)
 
 
+def _bottle_parts(
+    radius: float, body: float, neck_radius: float, neck: float, color: Rgba, neck_color: Rgba, mass: float
+) -> tuple[Part, ...]:
+    """An upright bottle: a ``body`` m tall cylinder and a ``neck`` m tall neck on it (the mouth on top)."""
+    return (
+        Part("body", "w-grasp", (cylinder(radius, body),), mass, color),
+        Part("neck", "contain", (cylinder(neck_radius, neck, body),), 0.05, neck_color),
+    )
+
+
+def _carton(size: Vec3, color: Rgba, mass: float) -> Part:
+    """A box standing on its bottom (x the longer side)."""
+    return Part("body", "w-grasp", (box(*size),), mass, color)
+
+
 def _fruit(radius: float, mass: float, color: tuple[float, float, float, float]) -> Part:
     """A sphere on a small flat foot (a slightly squashed fruit that does not roll)."""
     foot = 0.004
@@ -181,6 +206,7 @@ class _Model:
     scale_range: tuple[float, float]
     grasps: tuple[GraspPose, ...]
     hands: tuple[str, ...] = HANDS_ANY
+    opening: float = 0.0
 
 
 def _models() -> tuple[_Model, ...]:
@@ -193,10 +219,7 @@ def _models() -> tuple[_Model, ...]:
         _Model(
             "bottle",
             ("bottle",),
-            (
-                Part("body", "w-grasp", (cylinder(0.035, 0.20),), 0.55, (0.2, 0.55, 0.3, 1.0)),
-                Part("neck", "contain", (cylinder(0.015, 0.06, 0.20),), 0.05, WHITE),
-            ),
+            _bottle_parts(0.035, 0.20, 0.015, 0.06, (0.2, 0.55, 0.3, 1.0), WHITE, 0.55),
             (0.9, 1.1),
             (_side("body", 0.035, 0.11),),
         ),
@@ -206,6 +229,7 @@ def _models() -> tuple[_Model, ...]:
             _cup_parts(cup_r, cup_h, 0.005, WHITE),
             (0.9, 1.1),
             (_side("body", cup_r, 0.05), _handle("handle", cup_r + 0.036, 0.5 * cup_h)),
+            opening=cup_r - 0.005,
         ),
         _Model(
             "mug",
@@ -213,6 +237,7 @@ def _models() -> tuple[_Model, ...]:
             _cup_parts(mug_r, mug_h, 0.006, (0.3, 0.35, 0.7, 1.0)),
             (0.9, 1.1),
             (_side("body", mug_r, 0.055), _handle("handle", mug_r + 0.036, 0.5 * mug_h)),
+            opening=mug_r - 0.006,
         ),
         _Model(
             "glass",
@@ -220,6 +245,7 @@ def _models() -> tuple[_Model, ...]:
             (Part("body", "contain", vessel(0.033, 0.12, 0.004, 0.008), 0.2, (0.75, 0.85, 0.9, 1.0)),),
             (0.9, 1.1),
             (_side("body", 0.033, 0.06),),
+            opening=0.033 - 0.004,
         ),
         _Model(
             "bowl",
@@ -231,6 +257,7 @@ def _models() -> tuple[_Model, ...]:
             (0.9, 1.15),
             (_side("rim", bowl_r + 0.004, bowl_h - 0.004, 0.7),),
             HANDS_ALL,
+            opening=bowl_r - 0.006,
         ),
         _Model(
             "pan",
@@ -241,6 +268,7 @@ def _models() -> tuple[_Model, ...]:
             ),
             (0.9, 1.1),
             (_top("handle", pan_r + 0.12, 0.052),),
+            opening=pan_r - 0.006,
         ),
         _Model(
             "kettle",
@@ -258,6 +286,7 @@ def _models() -> tuple[_Model, ...]:
             ),
             (0.9, 1.1),
             (GraspPose("handle", "handle", (-kettle_r - 0.053, 0.0, 0.11), _SIDE, 0.9),),
+            opening=kettle_r - 0.006,
         ),
         _Model(
             "knife",
@@ -299,6 +328,7 @@ def _models() -> tuple[_Model, ...]:
             (0.9, 1.1),
             (_side("rim", 0.12, 0.017, 0.6),),
             HANDS_ALL,
+            opening=0.12 - 0.015,
         ),
         _Model(
             "milk box",
@@ -393,6 +423,72 @@ def _models() -> tuple[_Model, ...]:
     )
 
 
+def _demo_models() -> tuple[_Model, ...]:
+    """Objects only the SIM-V2C demonstrations show (IIT-V2C names the robot world does not spawn).
+
+    ``fruit``, IIT-V2C's most used object word, is a green round fruit of its own there, so that
+    ``take fruit`` and ``take orange`` show different things; :func:`lookup` (the robot world)
+    keeps ``fruit`` for the orange, apple and lemon.
+    """
+
+    def boxed(name: str, size: Vec3, color: Rgba, mass: float, synergy: float = 0.75) -> _Model:
+        grasp = _side("body", size[0] / 2, 0.55 * size[2], synergy, False)
+        return _Model(name, (name,), (_carton(size, color, mass),), (0.9, 1.1), (grasp,))
+
+    def bottle(name: str, radius: float, body: float, neck: float, color: Rgba, neck_color: Rgba) -> _Model:
+        parts = _bottle_parts(radius, body, radius * 0.45, neck, color, neck_color, 0.35)
+        return _Model(name, (name,), parts, (0.9, 1.1), (_side("body", radius, 0.6 * body),))
+
+    def fruit(name: str, radius: float, mass: float, color: Rgba) -> _Model:
+        return _Model(name, (name,), (_fruit(radius, mass, color),), (0.9, 1.1), (_side("body", radius, radius),))
+
+    return (
+        bottle("milk bottle", 0.035, 0.144, 0.056, (0.97, 0.97, 0.97, 1.0), (0.2, 0.4, 0.9, 1.0)),
+        bottle("oil bottle", 0.032, 0.158, 0.062, (0.9, 0.8, 0.2, 1.0), (0.9, 0.8, 0.2, 1.0)),
+        _Model(
+            "salt box",
+            ("salt box", "salt"),
+            (
+                _carton((0.06, 0.04, 0.11), (0.2, 0.3, 0.8, 1.0), 0.2),
+                Part("cap", "contain", (cylinder(0.01, 0.01, 0.11, 0.015),), 0.005, WHITE),
+            ),
+            (0.9, 1.1),
+            (_side("body", 0.03, 0.06, 0.75, False),),
+        ),
+        _Model(
+            "juicer",
+            ("juicer",),
+            (
+                _carton((0.11, 0.11, 0.09), (0.95, 0.6, 0.1, 1.0), 0.4),
+                Part("reamer", "contain", (cylinder(0.03, 0.025, 0.09),), 0.05, (1.0, 0.85, 0.5, 1.0)),
+            ),
+            (0.9, 1.1),
+            (_side("body", 0.055, 0.05, 0.8, False),),
+            HANDS_ALL,
+        ),
+        _Model(
+            "cereal box",
+            ("cereal box", "cereal"),
+            (_carton((0.16, 0.06, 0.24), (0.9, 0.3, 0.15, 1.0), 0.35),),
+            (0.9, 1.1),
+            (_side("body", 0.08, 0.13, 0.75, False),),
+            HANDS_ALL,
+        ),
+        boxed("butter", (0.08, 0.05, 0.03), (0.98, 0.88, 0.45, 1.0), 0.2),
+        boxed("bread", (0.14, 0.09, 0.07), (0.75, 0.5, 0.25, 1.0), 0.2),
+        boxed("cheese", (0.09, 0.06, 0.04), (0.98, 0.8, 0.2, 1.0), 0.2),
+        _Model(
+            "pancake",
+            ("pancake",),
+            (Part("body", "support", (cylinder(0.055, 0.012),), 0.08, (0.85, 0.65, 0.35, 1.0)),),
+            (0.9, 1.1),
+            (_top("body", 0.0, 0.012, 0.5),),
+        ),
+        fruit("tomato", 0.033, 0.1, (0.9, 0.15, 0.1, 1.0)),
+        fruit("fruit", 0.04, 0.15, (0.55, 0.8, 0.2, 1.0)),
+    )
+
+
 TABLE_SIZE: Vec3 = (1.2, 0.8, 0.95)
 """Table top (length x, depth y, height of the top surface) (m)."""
 TABLE_TOP_THICKNESS = 0.04
@@ -441,7 +537,7 @@ def _bounding_box(robot: Robot) -> tuple[Vec3, Vec3]:
     return tuple(round(float(v), 6) for v in lo), tuple(round(float(v), 6) for v in hi)  # type: ignore[return-value]
 
 
-def _spec(model: _Model) -> tuple[ObjectSpec, Robot]:
+def _spec(model: _Model, urdf: bool = True) -> tuple[ObjectSpec, Robot]:
     robot = object_robot(model.name, model.parts)
     affordance = {p.name: p.affordance for p in model.parts}
     spec = ObjectSpec(
@@ -454,18 +550,36 @@ def _spec(model: _Model) -> tuple[ObjectSpec, Robot]:
         scale_range=model.scale_range,
         grasps=model.grasps,
         hands=model.hands,
-        urdf=urdf_dir() / _file_name(model.name),
+        urdf=urdf_dir() / _file_name(model.name) if urdf else None,
+        opening=model.opening,
     )
     return spec, robot
 
 
 _BUILT = {m.name: _spec(m) for m in _models()}
 _TABLE_BUILT = _spec(_table())
+_DEMO_BUILT = {m.name: _spec(m, urdf=False) for m in _demo_models()}
+_PARTS = {m.name: m.parts for m in (*_models(), *_demo_models(), _table())}
 
 CATALOG: dict[str, ObjectSpec] = {name: spec for name, (spec, _) in _BUILT.items()}
-"""Graspable kitchen objects by canonical name."""
+"""The robot world's graspable kitchen objects by canonical name (each with a URDF)."""
 TABLE: ObjectSpec = _TABLE_BUILT[0]
 """The table (fixed in the world; its top is the ``support`` part at height ``TABLE_SIZE[2]``)."""
+OBJECTS: dict[str, ObjectSpec] = {**CATALOG, **{name: spec for name, (spec, _) in _DEMO_BUILT.items()}}
+"""Every kitchen object model by canonical name: :data:`CATALOG` and the objects only the SIM-V2C
+demonstrations show (no URDF)."""
+
+
+def model_parts(name: str) -> tuple[Part, ...]:
+    """The parts of object ``name`` (any of :data:`OBJECTS`, or ``"table"``): shapes in the object
+    frame at scale 1 and default colours, root first, for whoever builds it from primitives.
+
+    Raises:
+        KeyError: no object model has that name.
+    """
+    if name not in _PARTS:
+        raise KeyError(f"no object model is called {name!r}; known: {sorted(_PARTS)}")
+    return _PARTS[name]
 
 
 def lookup(words: str) -> ObjectSpec:

@@ -65,21 +65,28 @@ class BodyProportions:
         height: uniform scale of the whole body.
         arm: extra scale of upper arm, forearm and hand lengths.
         shoulder: extra scale of the shoulder width.
+        girth: build: scale of the torso, arms and legs across their length (their meshes' width
+            and depth) and of the hip width; lengths, head and hands keep their size, so the
+            kinematics (and what the hands can reach) do not change.
     """
 
     height: float = 1.0
     arm: float = 1.0
     shoulder: float = 1.0
+    girth: float = 1.0
 
     def __post_init__(self) -> None:
-        for name in ("height", "arm", "shoulder"):
+        for name in ("height", "arm", "shoulder", "girth"):
             value = getattr(self, name)
             if not 0.5 <= value <= 1.5:
                 raise ValueError(f"BodyProportions.{name} must be within 0.5..1.5, got {value}")
 
 
-def _scaled(text: str, factor: float) -> str:
-    return " ".join(f"{float(v) * factor:.6g}" for v in text.split())
+def _scaled(text: str, factor: float, across: float = 1.0) -> str:
+    """The xyz ``text`` scaled by ``factor``, and its x and z (across a segment: every link's length
+    runs along y) by ``across`` more."""
+    k = (factor * across, factor, factor * across)
+    return " ".join(f"{float(v) * f:.6g}" for v, f in zip(text.split(), k, strict=True))
 
 
 @cache
@@ -93,11 +100,12 @@ def human_urdf_text(proportions: BodyProportions = BodyProportions()) -> str:
     for link in robot.iter("link"):
         name = link.get("name", "")
         k = proportions.height * (proportions.arm if name.split("_", 1)[-1] in _ARM_LINKS else 1.0)
+        across = proportions.girth if _link_group(name) in ("torso", "arms", "legs") and "foot" not in name else 1.0
         for origin in link.iter("origin"):
-            origin.set("xyz", _scaled(origin.get("xyz", "0 0 0"), k))
+            origin.set("xyz", _scaled(origin.get("xyz", "0 0 0"), k, across))
         for mesh in link.iter("mesh"):
             mesh.set("filename", str(mesh_root / mesh.get("filename", "").split("human_description/", 1)[1]))
-            mesh.set("scale", _scaled(mesh.get("scale", "1 1 1"), k))
+            mesh.set("scale", _scaled(mesh.get("scale", "1 1 1"), k, across))
     for joint in robot.iter("joint"):
         name = joint.get("name", "")
         origin = joint.find("origin")
@@ -107,6 +115,8 @@ def human_urdf_text(proportions: BodyProportions = BodyProportions()) -> str:
         xyz = np.array([float(v) for v in origin.get("xyz", "0 0 0").split()]) * k
         if name.endswith("shoulder_Z"):
             xyz[2] *= proportions.shoulder
+        if name.endswith("hip_Z"):
+            xyz[2] *= proportions.girth
         origin.set("xyz", " ".join(f"{v:.6g}" for v in xyz))
     return ET.tostring(robot, encoding="unicode")
 
@@ -424,6 +434,10 @@ class Camera:
     height: int = 240
 
 
+MAX_SHAPES_PER_LINK = 16
+"""Most primitives PyBullet accepts in one collision or visual shape array (more crash it)."""
+
+
 def _pb_part_args(parts: Sequence[Part]) -> dict[str, list]:
     args: dict[str, list] = {"shapeTypes": [], "radii": [], "halfExtents": [], "lengths": [], "pos": [], "orn": []}
     kinds = {"box": pb.GEOM_BOX, "cylinder": pb.GEOM_CYLINDER, "sphere": pb.GEOM_SPHERE}
@@ -452,7 +466,7 @@ class DemoStage:
         self.client = pb.connect(pb.DIRECT)
         pb.setGravity(0.0, 0.0, -9.81, physicsClientId=self.client)
         pb.setPhysicsEngineParameter(fixedTimeStep=self.TIMESTEP, numSolverIterations=10, physicsClientId=self.client)
-        self._mass: dict[int, float] = {}
+        self._mass: dict[int, list[float]] = {}  # body -> mass of its base and of each link
 
     def close(self) -> None:
         """Disconnect the PyBullet client."""
@@ -481,6 +495,48 @@ class DemoStage:
     ) -> int:
         """Create a rigid body from ``parts`` at ``position`` (m) / ``quaternion`` (x, y, z, w); ``mass`` (kg)
         0 makes it static; ``visible=False`` makes it invisible (collisions only). Returns its body id."""
+        # PyBullet takes at most MAX_SHAPES_PER_LINK shapes a collision/visual shape array: a
+        # body with more parts gets the rest on links fixed to its base (one mass, spread by parts).
+        chunks = [parts[i : i + MAX_SHAPES_PER_LINK] for i in range(0, len(parts), MAX_SHAPES_PER_LINK)] or [[]]
+        shapes = [self._shape_arrays(chunk, visible) for chunk in chunks]
+        masses = [mass * len(chunk) / max(1, len(parts)) for chunk in chunks]
+        k = len(chunks) - 1
+        body = pb.createMultiBody(
+            masses[0],
+            shapes[0][0],
+            shapes[0][1],
+            list(position),
+            list(quaternion),
+            linkMasses=masses[1:],
+            linkCollisionShapeIndices=[c for c, _ in shapes[1:]],
+            linkVisualShapeIndices=[v for _, v in shapes[1:]],
+            linkPositions=[[0.0, 0.0, 0.0]] * k,
+            linkOrientations=[[0.0, 0.0, 0.0, 1.0]] * k,
+            linkInertialFramePositions=[[0.0, 0.0, 0.0]] * k,
+            linkInertialFrameOrientations=[[0.0, 0.0, 0.0, 1.0]] * k,
+            linkParentIndices=[0] * k,
+            linkJointTypes=[pb.JOINT_FIXED] * k,
+            linkJointAxis=[[0.0, 0.0, 1.0]] * k,
+            physicsClientId=self.client,
+        )
+        for link in range(-1, k):
+            if not visible:  # without a visual shape PyBullet would draw the collision shape
+                pb.changeVisualShape(body, link, rgbaColor=[0.0, 0.0, 0.0, 0.0], physicsClientId=self.client)
+            pb.changeDynamics(
+                body,
+                link,
+                lateralFriction=friction,
+                rollingFriction=0.002,
+                spinningFriction=0.002,
+                activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
+                physicsClientId=self.client,
+            )
+        self._mass[body] = masses
+        return body
+
+    def _shape_arrays(self, parts: Sequence[Part], visible: bool) -> tuple[int, int]:
+        """Collision and visual shape ids (visual -1 when not ``visible``) of up to
+        :data:`MAX_SHAPES_PER_LINK` parts."""
         a = _pb_part_args(parts)
         col = pb.createCollisionShapeArray(
             a["shapeTypes"],
@@ -503,20 +559,7 @@ class DemoStage:
                 visualFrameOrientations=a["orn"],
                 physicsClientId=self.client,
             )
-        body = pb.createMultiBody(mass, col, vis, list(position), list(quaternion), physicsClientId=self.client)
-        if not visible:  # without a visual shape PyBullet would draw the collision shape
-            pb.changeVisualShape(body, -1, rgbaColor=[0.0, 0.0, 0.0, 0.0], physicsClientId=self.client)
-        pb.changeDynamics(
-            body,
-            -1,
-            lateralFriction=friction,
-            rollingFriction=0.002,
-            spinningFriction=0.002,
-            activationState=pb.ACTIVATION_STATE_ENABLE_SLEEPING,
-            physicsClientId=self.client,
-        )
-        self._mass[body] = mass
-        return body
+        return col, vis
 
     def add_particles(
         self, positions: np.ndarray, radius: float, rgba: Sequence[float], mass: float = 0.002
@@ -562,11 +605,13 @@ class DemoStage:
 
     def hold(self, body: int) -> None:
         """Make ``body`` kinematic (massless to physics) while a hand carries it."""
-        pb.changeDynamics(body, -1, mass=0.0, physicsClientId=self.client)
+        for link in range(-1, len(self._mass.get(body, [0.0])) - 1):
+            pb.changeDynamics(body, link, mass=0.0, physicsClientId=self.client)
 
     def release(self, body: int) -> None:
         """Give ``body`` back its mass, so physics moves it again."""
-        pb.changeDynamics(body, -1, mass=self._mass.get(body, 0.0), physicsClientId=self.client)
+        for link, mass in enumerate(self._mass.get(body, [0.0]), start=-1):
+            pb.changeDynamics(body, link, mass=mass, physicsClientId=self.client)
         pb.changeDynamics(body, -1, activationState=pb.ACTIVATION_STATE_WAKE_UP, physicsClientId=self.client)
 
     def step(self, seconds: float) -> None:

@@ -1,12 +1,14 @@
-"""SIM-V2C's kitchen objects and the commands the simulator can show, weighted by IIT-V2C.
+"""What SIM-V2C demonstrates: the objects it shows and how the demonstrator handles them, the
+contents it pours, and the commands the simulator can show, weighted by IIT-V2C.
 
-Every object is named with IIT-V2C words and built from :class:`v2c_sim.human.Part` primitives
-in its own frame: origin at the centre of its bottom face, z up, the side facing the
-demonstrator along +y. Sizes in metres, masses in kilograms.
+Object geometry, colours, masses and names come from ``robot_description.catalog`` (the one
+object catalog of v2c); this module only adds how a demonstration uses each object
+(:data:`HANDLING`) and turns the models into :class:`v2c_sim.human.Part` primitives.
 """
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 from dataclasses import dataclass
 from functools import cache
@@ -14,6 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_description import objects
+from robot_description.catalog import OBJECTS, model_parts
+from robot_description.urdf_gen import rpy_from_matrix, rpy_matrix
 from v2c_common.annotations import read_annotations
 from v2c_common.language import Command, format_command, parse
 from v2c_sim.human import Part
@@ -22,25 +27,89 @@ RGBA = tuple[float, float, float, float]
 
 
 @dataclass(frozen=True)
-class ObjectSpec:
-    """One kind of kitchen object.
+class Handling:
+    """How the demonstrator handles one kind of object (demonstration data; its geometry,
+    colours and names are ``robot_description.catalog``'s).
 
     Attributes:
-        name: its IIT-V2C words, e.g. ``"milk box"``.
-        parts: its shape, in the object frame (colours are defaults; scenes recolour them).
-        mass: kg.
-        height: bottom-to-top height (m).
-        radius: footprint radius (m), for spacing objects on the table.
-        grasp: grasp point in the object frame (m).
-        inner_radius: for containers (pour/transfer targets), the usable inner radius (m); else 0.
+        grip: where the palm goes: ``"front"``, on the side facing the demonstrator at ``at`` of the
+            height; ``"top"``, just above it; ``"handle"``, on top of its ``handle`` part;
+            ``"tool"``, above the handle of a utensil lying along x (its tip at +x).
+        at: height of a ``"front"`` grip, as a fraction of the object's height.
+        yaw: the model is turned by this (rad, about z) so that its handle faces the
+            demonstrator (+y) or away from them.
         content: what it pours (``"milk"`` for the milk box); ``None`` if it pours nothing.
-        mouth: where the content leaves it, object frame (m).
-        tool: ``"stir"`` or ``"cut"`` for utensils, else ``None``; utensils lie flat along x,
-            ``grasp`` on the handle and ``mouth`` at the working tip.
+        tool: ``"stir"`` or ``"cut"`` for utensils, else ``None``.
         cuttable: whether a knife can cut it in two.
         big: whether it is carried with both hands (``bothhand``) as well.
         pushable: whether it slides (not rolls) when pushed.
-        half_width: half its extent along x (m), where two hands grasp it (0: use ``radius``).
+    """
+
+    grip: str = "front"
+    at: float = 0.6
+    yaw: float = 0.0
+    content: str | None = None
+    tool: str | None = None
+    cuttable: bool = False
+    big: bool = False
+    pushable: bool = True
+
+
+_BALL = Handling("top", cuttable=True, pushable=False)
+
+HANDLING: dict[str, Handling] = {
+    "cup": Handling(at=0.7),
+    "bowl": Handling(at=0.7, big=True),
+    "pan": Handling("handle", yaw=math.pi / 2, big=True),
+    "plate": Handling(at=1.0, big=True),
+    "milk box": Handling(content="milk"),
+    "milk bottle": Handling(at=0.43, content="milk"),
+    "bottle": Handling(at=0.43, content="water"),
+    "oil bottle": Handling(at=0.43, content="oil"),
+    "juicer": Handling(big=True),
+    "salt box": Handling(content="salt"),
+    "cereal box": Handling(content="cereal", big=True),
+    "butter": Handling(cuttable=True),
+    "butter box": Handling(),
+    "bread": Handling(cuttable=True),
+    "cheese": Handling(cuttable=True),
+    "pancake": Handling("top", pushable=False),
+    "fruit": _BALL,
+    "orange": _BALL,
+    "apple": _BALL,
+    "tomato": _BALL,
+    "lemon": _BALL,
+    "egg": Handling("top", pushable=False),
+    "knife": Handling("tool", tool="cut", pushable=False),
+    "spoon": Handling("tool", tool="stir", pushable=False),
+    "spatula": Handling("tool", tool="stir", pushable=False),
+    "kettle": Handling("handle", yaw=-math.pi / 2, content="coffee", big=True),
+}
+"""The objects SIM-V2C shows (``robot_description.catalog.OBJECTS`` names) and how the
+demonstrator handles each."""
+
+
+@dataclass(frozen=True)
+class DemoObject:
+    """One kind of kitchen object as the demonstrations use it, in its demonstration frame: the
+    ``robot_description`` model turned by :attr:`Handling.yaw` (origin at the centre of its bottom,
+    z up, the side facing the demonstrator along +y). Sizes in metres, masses in kilograms.
+
+    Attributes:
+        name: its IIT-V2C words, e.g. ``"milk box"``.
+        parts: its shape (colours are the model's; scenes recolour them).
+        mass: kg.
+        height: bottom-to-top height (m).
+        radius: how far it reaches from its z axis, handles included (m).
+        circles: its footprint on the table: circles ``(x, y, radius)`` in the object frame (m)
+            that cover its body and every part sticking out of it (a pan's handle), for spacing objects.
+        side: half its body's (first part's) width along x (m): the two-hand grasp points are at
+            ``(±side, 0, grasp z)``.
+        front: how far it reaches toward the demonstrator (+y, m): where a hand pushes it from.
+        grasp: grasp point (palm) in the object frame (m).
+        inner_radius: for pour/transfer targets, the usable inner radius (m); else 0.
+        mouth: where the content leaves it, or a utensil's working tip, object frame (m).
+        handling: how the demonstrator handles it.
     """
 
     name: str
@@ -48,206 +117,157 @@ class ObjectSpec:
     mass: float
     height: float
     radius: float
+    circles: tuple[tuple[float, float, float], ...]
+    side: float
+    front: float
     grasp: tuple[float, float, float]
-    inner_radius: float = 0.0
-    content: str | None = None
-    mouth: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    tool: str | None = None
-    cuttable: bool = False
-    big: bool = False
-    pushable: bool = True
-    half_width: float = 0.0
+    inner_radius: float
+    mouth: tuple[float, float, float]
+    handling: Handling
 
     @property
-    def side(self) -> float:
-        """Half its width along x (m): the two-hand grasp points are at ``(±side, 0, grasp z)``."""
-        return self.half_width or self.radius
+    def content(self) -> str | None:
+        """What it pours, or ``None``."""
+        return self.handling.content
+
+    @property
+    def tool(self) -> str | None:
+        """``"stir"``/``"cut"`` for utensils, else ``None``."""
+        return self.handling.tool
+
+    @property
+    def cuttable(self) -> bool:
+        """Whether a knife can cut it in two."""
+        return self.handling.cuttable
+
+    @property
+    def big(self) -> bool:
+        """Whether it is carried with both hands as well."""
+        return self.handling.big
+
+    @property
+    def pushable(self) -> bool:
+        """Whether it slides when pushed."""
+        return self.handling.pushable
 
 
-def _box(size: tuple[float, float, float], rgba: RGBA, xyz: tuple[float, float, float] | None = None) -> Part:
-    return Part("box", size, xyz if xyz is not None else (0.0, 0.0, size[2] / 2), rgba=rgba)
+def stage_parts(parts: tuple[objects.Part, ...], yaw: float = 0.0) -> tuple[Part, ...]:
+    """The ``robot_description`` object ``parts`` as :class:`v2c_sim.human.Part` primitives with the
+    parts' colours, turned by ``yaw`` (rad) about z."""
+    turn = rpy_matrix((0.0, 0.0, yaw))
+    out = []
+    for part in parts:
+        for shape in part.shapes:
+            need = {"box": 3, "cylinder": 2, "sphere": 1}[shape.kind]
+            xyz = tuple(float(v) for v in np.round(turn @ np.asarray(shape.xyz), 9))
+            rpy = rpy_from_matrix(turn @ rpy_matrix(shape.rpy)) if yaw else shape.rpy
+            out.append(Part(shape.kind, tuple(shape.size[:need]), xyz, tuple(float(v) for v in rpy), part.rgba))  # type: ignore[arg-type]
+    return tuple(out)
 
 
-def _cyl(radius: float, length: float, rgba: RGBA, z: float = 0.0) -> Part:
-    return Part("cylinder", (radius, length), (0.0, 0.0, z + length / 2), rgba=rgba)
+def _extent(parts: tuple[Part, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned (min, max) corners of primitives (exact for boxes, conservative for tilted cylinders)."""
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for p in parts:
+        if p.kind == "box":
+            half = np.asarray(p.size) / 2
+        else:
+            half = np.array([p.size[0], p.size[0], p.size[1] / 2 if p.kind == "cylinder" else p.size[0]])
+        ext = np.abs(rpy_matrix(p.rpy)) @ half
+        lo, hi = np.minimum(lo, np.asarray(p.xyz) - ext), np.maximum(hi, np.asarray(p.xyz) + ext)
+    return lo, hi
 
 
-def container_parts(
-    radius: float, height: float, rgba: RGBA, wall: float = 0.006, segments: int = 10
-) -> tuple[Part, ...]:
-    """A round open container (``segments`` wall boxes on a bottom plate) of outer ``radius`` and ``height`` (m)."""
-    width = 2 * radius * np.tan(np.pi / segments) + wall
-    walls = tuple(
-        Part(
-            "box",
-            (wall, width, height),
-            (float((radius - wall / 2) * np.cos(a)), float((radius - wall / 2) * np.sin(a)), height / 2),
-            (0.0, 0.0, float(a)),
-            rgba,
-        )
-        for a in 2 * np.pi * np.arange(segments) / segments
+def _corners_xy(p: Part) -> np.ndarray:
+    """``(8, 2)`` xy of the corners of a primitive's box (a cylinder's or sphere's bounding box in its own frame)."""
+    half = np.asarray(p.size) / 2 if p.kind == "box" else np.array([p.size[0], p.size[0], p.size[-1] / 2])
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)])
+    return (np.asarray(p.xyz) + (signs * half) @ rpy_matrix(p.rpy).T)[:, :2]
+
+
+def _distance_xy(parts: tuple[Part, ...], centre: tuple[float, float] = (0.0, 0.0)) -> float:
+    """How far (m) the primitives reach, seen from above, from the vertical line through ``centre``."""
+    out = 0.0
+    for p in parts:
+        if p.kind == "sphere" or (p.kind == "cylinder" and abs(rpy_matrix(p.rpy)[2, 2]) > 1 - 1e-9):
+            out = max(out, float(np.hypot(p.xyz[0] - centre[0], p.xyz[1] - centre[1])) + p.size[0])
+        else:
+            out = max(out, float(np.linalg.norm(_corners_xy(p) - centre, axis=1).max()))
+    return out
+
+
+def _circle(parts: tuple[Part, ...]) -> tuple[float, float, float]:
+    """A circle ``(x, y, radius)`` covering the primitives seen from above, centred on their extent."""
+    lo, hi = _extent(parts)
+    cx, cy = (float(v) for v in (lo[:2] + hi[:2]) / 2)
+    return round(cx, 4) + 0.0, round(cy, 4) + 0.0, round(_distance_xy(parts, (cx, cy)), 4)
+
+
+def _footprint(model: tuple[objects.Part, ...], yaw: float) -> tuple[tuple[float, float, float], ...]:
+    """One circle per part (the first, the body, first), leaving out those inside another."""
+    circles = [_circle(stage_parts((p,), yaw)) for p in model]
+    inside = {
+        i
+        for i, (x, y, r) in enumerate(circles)
+        for j, (x2, y2, r2) in enumerate(circles)
+        if j != i and (j < i or (x2, y2, r2) != (x, y, r)) and np.hypot(x - x2, y - y2) + r <= r2 + 1e-9
+    }
+    return tuple(c for i, c in enumerate(circles) if i not in inside)
+
+
+def _tip(shape: Part) -> np.ndarray:
+    """The upper end of a primitive's axis (a cylinder's top face centre), object frame."""
+    length = shape.size[1] if shape.kind == "cylinder" else shape.size[-1]
+    axis = rpy_matrix(shape.rpy) @ np.array([0.0, 0.0, length / 2])
+    return np.asarray(shape.xyz) + (axis if axis[2] >= 0 else -axis)
+
+
+def _r3(v: np.ndarray | list[float]) -> tuple[float, float, float]:
+    return tuple(round(float(x), 4) for x in v)  # type: ignore[return-value]
+
+
+def demo_object(name: str) -> DemoObject:
+    """The demonstration view of ``robot_description.catalog.OBJECTS[name]``."""
+    spec, handling = OBJECTS[name], HANDLING[name]
+    model = model_parts(name)
+    parts = stage_parts(model, handling.yaw)
+    _, hi = _extent(parts)
+    body_lo, body_hi = _extent(stage_parts(model[:1], handling.yaw))
+    height = float(hi[2])
+    if handling.grip == "front":
+        grasp = (0.0, float(body_hi[1]), handling.at * height)
+    elif handling.grip == "top":
+        grasp = (0.0, 0.0, height + 0.01)
+    elif handling.grip == "handle":
+        handle = stage_parts(tuple(p for p in model if p.name == "handle"), handling.yaw)
+        h_lo, h_hi = _extent(handle)
+        grasp = (float(h_lo[0] + h_hi[0]) / 2, float(h_lo[1] + h_hi[1]) / 2, float(h_hi[2]))
+    else:  # a utensil: palm above the middle of the handle
+        handle = _extent(stage_parts(tuple(p for p in model if p.name == "handle")))
+        grasp = (float(handle[0][0] + handle[1][0]) / 2, 0.0, 0.03)
+    if handling.tool:
+        head = stage_parts(model[-1:])
+        mouth = (float(hi[0]) - 0.01, 0.0, float(_extent(head)[0][2] + _extent(head)[1][2]) / 2)
+    else:
+        spouts = [p for p in model[1:] if p.affordance == "contain"]
+        mouth = tuple(_tip(stage_parts(spouts[-1:], handling.yaw)[0])) if spouts else (0.0, 0.0, height)
+    return DemoObject(
+        name=name,
+        parts=parts,
+        mass=spec.mass,
+        height=round(height, 4),
+        radius=round(_distance_xy(parts), 4),
+        circles=_footprint(model, handling.yaw),
+        side=round(float(max(-body_lo[0], body_hi[0])), 4),
+        front=round(float(hi[1]), 4),
+        grasp=_r3(grasp),
+        inner_radius=round(spec.opening - 0.006, 4) if spec.opening else 0.0,
+        mouth=_r3(mouth),
+        handling=handling,
     )
-    return (*walls, Part("box", (2 * radius * 0.95, 2 * radius * 0.95, wall), (0.0, 0.0, wall / 2), rgba=rgba))
 
 
-WHITE: RGBA = (0.93, 0.93, 0.9, 1.0)
-STEEL: RGBA = (0.72, 0.74, 0.78, 1.0)
-DARK: RGBA = (0.18, 0.18, 0.2, 1.0)
-
-
-def _utensil(name: str, length: float, head: tuple[float, float], head_rgba: RGBA, tool: str) -> ObjectSpec:
-    handle = length - head[0]
-    return ObjectSpec(
-        name,
-        (
-            Part("box", (handle, 0.022, 0.014), (-head[0] / 2, 0.0, 0.007), rgba=DARK),
-            Part("box", (head[0], head[1], 0.006), (handle / 2, 0.0, 0.003), rgba=head_rgba),
-        ),
-        mass=0.06,
-        height=0.014,
-        radius=length / 2,
-        grasp=(-length / 2 + handle * 0.45, 0.0, 0.03),  # the palm above the handle
-        mouth=(length / 2 - 0.01, 0.0, 0.003),
-        tool=tool,
-        pushable=False,
-    )
-
-
-def _ball(name: str, radius: float, rgba: RGBA, cuttable: bool) -> ObjectSpec:
-    return ObjectSpec(
-        name,
-        (Part("sphere", (radius,), (0.0, 0.0, radius), rgba=rgba),),
-        mass=0.12,
-        height=2 * radius,
-        radius=radius,
-        grasp=(0.0, 0.0, 2 * radius + 0.01),
-        cuttable=cuttable,
-        pushable=False,
-    )
-
-
-def _boxy(name: str, size: tuple[float, float, float], rgba: RGBA, mass: float, **kw: object) -> ObjectSpec:
-    return ObjectSpec(
-        name,
-        (_box(size, rgba),),
-        mass=mass,
-        height=size[2],
-        radius=float(np.hypot(size[0], size[1])) / 2,
-        grasp=(0.0, size[1] / 2, size[2] * 0.6),
-        mouth=(0.0, 0.0, size[2]),
-        half_width=size[0] / 2,
-        **kw,  # type: ignore[arg-type]
-    )
-
-
-def _bottle(name: str, radius: float, height: float, rgba: RGBA, content: str) -> ObjectSpec:
-    body = height * 0.72
-    return ObjectSpec(
-        name,
-        (_cyl(radius, body, rgba), _cyl(radius * 0.45, height - body, rgba, z=body)),
-        mass=0.35,
-        height=height,
-        radius=radius,
-        grasp=(0.0, radius, body * 0.6),
-        content=content,
-        mouth=(0.0, 0.0, height),
-    )
-
-
-def _vessel(name: str, radius: float, height: float, rgba: RGBA, mass: float, **kw: object) -> ObjectSpec:
-    return ObjectSpec(
-        name,
-        container_parts(radius, height, rgba),
-        mass=mass,
-        height=height,
-        radius=radius,
-        grasp=(0.0, radius, height * 0.7),
-        inner_radius=radius - 0.012,
-        **kw,  # type: ignore[arg-type]
-    )
-
-
-def _catalog() -> dict[str, ObjectSpec]:
-    pan_r, pan_h = 0.11, 0.045
-    pan = ObjectSpec(
-        "pan",
-        (
-            *container_parts(pan_r, pan_h, DARK, segments=12),
-            _box((0.03, 0.16, 0.02), DARK, (0.0, pan_r + 0.08, pan_h - 0.01)),
-        ),
-        mass=0.6,
-        height=pan_h,
-        radius=pan_r + 0.08,
-        grasp=(0.0, pan_r + 0.12, pan_h),
-        inner_radius=pan_r - 0.012,
-        big=True,
-        half_width=pan_r,
-    )
-    kettle = ObjectSpec(
-        "kettle",
-        (
-            _cyl(0.07, 0.15, STEEL),
-            _box((0.02, 0.04, 0.09), DARK, (0.0, 0.08, 0.08)),
-            Part("cylinder", (0.012, 0.08), (0.0, -0.09, 0.12), (0.9, 0.0, 0.0), STEEL),
-        ),
-        mass=0.8,
-        height=0.15,
-        radius=0.09,
-        grasp=(0.0, 0.09, 0.1),
-        content="coffee",
-        mouth=(0.0, -0.12, 0.15),
-        big=True,
-        half_width=0.07,
-    )
-    specs = [
-        _vessel("cup", 0.046, 0.09, WHITE, 0.3),
-        _vessel("bowl", 0.075, 0.06, WHITE, 0.3, big=True),
-        pan,
-        ObjectSpec(
-            "plate",
-            (_cyl(0.1, 0.014, WHITE),),
-            mass=0.3,
-            height=0.014,
-            radius=0.1,
-            grasp=(0.0, 0.095, 0.014),
-            inner_radius=0.085,
-            big=True,
-        ),
-        _boxy("milk box", (0.07, 0.07, 0.19), (0.95, 0.95, 1.0, 1.0), 0.4, content="milk"),
-        _bottle("milk bottle", 0.035, 0.2, (0.97, 0.97, 0.97, 1.0), "milk"),
-        _bottle("bottle", 0.035, 0.22, (0.5, 0.7, 0.95, 1.0), "water"),
-        _bottle("oil bottle", 0.032, 0.22, (0.9, 0.8, 0.2, 1.0), "oil"),
-        _boxy("juicer", (0.11, 0.11, 0.09), (0.95, 0.6, 0.1, 1.0), 0.4, big=True),
-        _boxy("salt box", (0.06, 0.04, 0.11), (0.2, 0.3, 0.8, 1.0), 0.2, content="salt"),
-        _boxy("cereal box", (0.16, 0.06, 0.24), (0.9, 0.3, 0.15, 1.0), 0.35, content="cereal", big=True),
-        _boxy("butter", (0.08, 0.05, 0.03), (0.98, 0.88, 0.45, 1.0), 0.2, cuttable=True),
-        _boxy("butter box", (0.11, 0.07, 0.05), (0.95, 0.95, 0.6, 1.0), 0.25),
-        _boxy("bread", (0.14, 0.09, 0.07), (0.75, 0.5, 0.25, 1.0), 0.2, cuttable=True),
-        _boxy("cheese", (0.09, 0.06, 0.04), (0.98, 0.8, 0.2, 1.0), 0.2, cuttable=True),
-        ObjectSpec(
-            "pancake",
-            (_cyl(0.055, 0.012, (0.85, 0.65, 0.35, 1.0)),),
-            mass=0.08,
-            height=0.012,
-            radius=0.055,
-            grasp=(0.0, 0.0, 0.02),
-            pushable=False,
-        ),
-        _ball("fruit", 0.04, (0.55, 0.8, 0.2, 1.0), True),
-        _ball("orange", 0.04, (1.0, 0.55, 0.05, 1.0), True),
-        _ball("apple", 0.038, (0.85, 0.1, 0.1, 1.0), True),
-        _ball("tomato", 0.033, (0.9, 0.15, 0.1, 1.0), True),
-        _ball("lemon", 0.032, (0.98, 0.92, 0.2, 1.0), True),
-        _ball("egg", 0.024, (0.98, 0.95, 0.88, 1.0), False),
-        _utensil("knife", 0.24, (0.13, 0.025), STEEL, "cut"),
-        _utensil("spoon", 0.19, (0.05, 0.022), STEEL, "stir"),
-        _utensil("spatula", 0.27, (0.09, 0.06), DARK, "stir"),
-        kettle,
-    ]
-    return {s.name: s for s in specs}
-
-
-CATALOG: dict[str, ObjectSpec] = _catalog()
+CATALOG: dict[str, DemoObject] = {name: demo_object(name) for name in HANDLING}
 """Every SIM-V2C object, by name."""
 
 CONTENT_RGBA: dict[str, RGBA] = {

@@ -52,7 +52,7 @@ from v2c_sim.human import (
     wander_offset,
 )
 from v2c_sim.world import Lighting
-from v2c_translator.dataset.catalog import CATALOG, CONTENT_RGBA, TASK_BY_TEXT, ObjectSpec, Task, task_weights
+from v2c_translator.dataset.catalog import CATALOG, CONTENT_RGBA, TASK_BY_TEXT, DemoObject, Task, task_weights
 
 SPLITS: tuple[str, ...] = ("train", "val", "test")
 """Split names, as IIT-V2C's files."""
@@ -93,8 +93,16 @@ class GeneratorConfig:
         colour_jitter: ± jitter of object colours (0..1 per channel).
         table_colours: pick table, wall and floor colours and wall tiling at random (else fixed ones).
         distractors: (min, max) extra objects on the table that no clip acts on.
-        body_scale: ± fraction of demonstrator height and arm length.
-        speed: ± fraction of demonstrator speed.
+        body_scale: ± fraction ``b`` of the demonstrator's body proportions: build (girth, the width
+            and depth of torso, arms and legs) ± ``b``, with the shoulders ± ``b / 2`` following it;
+            stature and arm length (relative to stature) ± ``b / 3`` each. The lengths get a third
+            because they decide what the hands reach: at ``b = 0.3`` the demonstrator is 1.58 to
+            1.93 m tall (the adult range) with arms 10 % shorter to 10 % longer, which still reaches
+            the table band the objects stand in (a clip whose hand misses fails its audit and is
+            performed again with the objects closer); ±30 % in length would make a 1.2 m child or
+            a 2.3 m giant whose head leaves the frame. Girth changes no kinematics, so it takes the
+            full range.
+        speed: ± fraction of demonstrator speed (per clip).
         idle_s: (min, max) idle time before and after each action (s).
         trim_jitter: ± frames by which the annotated start and end miss the action's.
         idle_hand: amplitude (m) of the non-acting hand's motion.
@@ -115,7 +123,7 @@ class GeneratorConfig:
     colour_jitter: float = 0.15
     table_colours: bool = True
     distractors: tuple[int, int] = (2, 6)
-    body_scale: float = 0.1
+    body_scale: float = 0.3
     speed: float = 0.3
     idle_s: tuple[float, float] = (0.2, 1.0)
     trim_jitter: int = 3
@@ -133,8 +141,8 @@ class GeneratorConfig:
             raise ValueError(f"distractors must be 0 <= min <= max <= 8, got {self.distractors}")
         if not 0 <= self.idle_s[0] <= self.idle_s[1]:
             raise ValueError(f"idle_s must be 0 <= min <= max, got {self.idle_s}")
-        if not 0 <= self.speed < 1 or not 0 <= self.body_scale <= 0.3:
-            raise ValueError("speed must be in [0, 1) and body_scale in [0, 0.3]")
+        if not 0 <= self.speed < 1 or not 0 <= self.body_scale <= 0.45:
+            raise ValueError("speed must be in [0, 1) and body_scale in [0, 0.45]")
         if self.val_fraction < 0 or self.test_fraction < 0 or self.val_fraction + self.test_fraction >= 1:
             raise ValueError("val_fraction + test_fraction must be below 1")
 
@@ -161,7 +169,7 @@ PRESETS: dict[str, GeneratorConfig] = {
         camera_distance=0.25,
         distractors=(4, 7),
         colour_jitter=0.25,
-        body_scale=0.15,
+        body_scale=0.36,
         speed=0.35,
         idle_s=(0.3, 1.5),
         trim_jitter=5,
@@ -169,7 +177,8 @@ PRESETS: dict[str, GeneratorConfig] = {
     ),
 }
 """Difficulty presets: ``standard`` has the knobs of the issue (±15° yaw, ±10° pitch, ±20 % distance,
-2–6 distractors, ±30 % speed)."""
+2–6 distractors, ±30 % body proportions and speed; see :class:`GeneratorConfig` for how the
+proportions are spread); ``hard`` goes further on every knob."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -253,8 +262,8 @@ they must all fit within the demonstrator's reach."""
 
 
 def _footprint(name: str) -> int:
-    """Table room an object takes, in units of a 8 cm radius disc (a cup 1, a plate 2, the pan 3)."""
-    return math.ceil(CATALOG[name].radius / 0.08)
+    """Table room an object takes, in units of 8 cm of footprint circle radius (a cup 1, a plate 2, the pan 3)."""
+    return math.ceil(sum(r for _, _, r in CATALOG[name].circles) / 0.08)
 
 
 def _split_of(seed: int, config: GeneratorConfig) -> str:
@@ -321,7 +330,7 @@ class PlacedObject:
     distractor: bool
 
     @property
-    def spec(self) -> ObjectSpec:
+    def spec(self) -> DemoObject:
         """Its catalog entry."""
         return CATALOG[self.name]
 
@@ -365,18 +374,30 @@ def _rgba(
     return (*(round(float(v), 4) for v in c), 1.0)
 
 
+Circle = tuple[float, float, float]
+"""A footprint circle ``(x, y, radius)`` (m)."""
+
+
+def _turned(spec: DemoObject, yaw: float) -> list[Circle]:
+    """``spec``'s footprint circles turned by ``yaw`` (rad): offsets from its origin, world axes."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return [(c * x - s * y, s * x + c * y, r) for x, y, r in spec.circles]
+
+
 def _free_spot(
     rng: np.random.Generator,
-    radius: float,
-    taken: list[tuple[float, float, float]],
+    circles: list[Circle],
+    taken: list[Circle],
     x_range: tuple[float, float],
     y_range: tuple[float, float],
     tries: int = 200,
     margin: float = 0.03,
 ) -> tuple[float, float] | None:
+    """A random spot in the ranges where an object of footprint ``circles`` (offsets from the
+    spot) keeps ``margin`` (m) from every ``taken`` circle; ``None`` if ``tries`` draws found none."""
     for _ in range(tries):
         x, y = rng.uniform(*x_range), rng.uniform(*y_range)
-        if all(math.hypot(x - tx, y - ty) > radius + tr + margin for tx, ty, tr in taken):
+        if all(math.hypot(x + dx - tx, y + dy - ty) > r + tr + margin for dx, dy, r in circles for tx, ty, tr in taken):
             return float(x), float(y)
     return None
 
@@ -424,7 +445,9 @@ def _draw_scene(plan: VideoPlan, config: GeneratorConfig, rng: np.random.Generat
             xr, yr = _HAND_X[frozenset(sides[name])], (-0.02, 0.15)
         if spec.tool and not distractor:
             yr = (0.0, 0.08)
-        spot = _free_spot(rng, spec.radius, taken, xr, yr)
+        yaw = float(rng.uniform(-0.3, 0.3)) if not spec.tool else 0.0
+        circles = _turned(spec, yaw)
+        spot = _free_spot(rng, circles, taken, xr, yr)
         if spot is None and distractor:
             continue
         for wider, margin in (
@@ -432,11 +455,10 @@ def _draw_scene(plan: VideoPlan, config: GeneratorConfig, rng: np.random.Generat
             (((-0.3, 0.3), (-0.05, 0.18)), 0.03),
             (((-0.3, 0.3), (-0.05, 0.18)), 0.005),
         ):
-            spot = spot or _free_spot(rng, spec.radius, taken, *wider, tries=1000, margin=margin)  # still within reach
+            spot = spot or _free_spot(rng, circles, taken, *wider, tries=1000, margin=margin)  # still within reach
         if spot is None:
             raise NoRoomError(f"scene {plan.video_id}: no room on the table for {name!r}")
-        taken.append((*spot, spec.radius))
-        yaw = float(rng.uniform(-0.3, 0.3)) if not spec.tool else 0.0
+        taken += [(spot[0] + dx, spot[1] + dy, r) for dx, dy, r in circles]
         shift = tuple(round(float(v), 4) for v in rng.uniform(-config.colour_jitter, config.colour_jitter, 3))
         objects.append(PlacedObject(name, spot, yaw, shift, distractor))  # type: ignore[arg-type]
 
@@ -458,7 +480,10 @@ def _draw_scene(plan: VideoPlan, config: GeneratorConfig, rng: np.random.Generat
         specular=float(0.1 + rng.uniform(0, 0.2) * j),
     )
     b = config.body_scale
-    proportions = BodyProportions(height=float(1 + rng.uniform(-b, b)), arm=float(1 + rng.uniform(-b / 2, b / 2)))
+    height, arm, girth = (float(1 + rng.uniform(-f * b, f * b)) for f in (1 / 3, 1 / 3, 1.0))
+    proportions = BodyProportions(
+        height=round(height, 4), arm=round(arm, 4), shoulder=round(1 + (girth - 1) / 2, 4), girth=round(girth, 4)
+    )
     skin = _rgba(rng, (0.85, 0.65, 0.5), 0.15)
     shirt = _rgba(rng, (0.5, 0.5, 0.5), 0.45)
     person = {"torso": shirt, "arms": shirt, "hands": skin, "head": skin, "legs": _rgba(rng, (0.25, 0.25, 0.35), 0.2)}
@@ -633,7 +658,7 @@ class _World:
             rgba=scene.person_rgba,
         )
         self.bodies: dict[str, int] = {}
-        self.specs: dict[str, ObjectSpec] = {}
+        self.specs: dict[str, DemoObject] = {}
         for o in scene.objects:
             x, y = self.moved.get(o.name, o.xy)
             self.add(o.name, o.spec, (x, y, TABLE_TOP + 0.001), _rot_z(o.yaw), o.rgba_shift)
@@ -642,7 +667,7 @@ class _World:
     def add(
         self,
         key: str,
-        spec: ObjectSpec,
+        spec: DemoObject,
         pos: tuple[float, float, float],
         rot: np.ndarray,
         shift: tuple[float, float, float] = (0.0, 0.0, 0.0),
@@ -660,6 +685,13 @@ class _World:
     def pose(self, key: str) -> tuple[np.ndarray, np.ndarray]:
         pos, quat = self.stage.pose(self.bodies[key])
         return pos, _matrix_from_quat(quat)
+
+    def footprint(self, key: str) -> list[Circle]:
+        """The footprint circles of object ``key`` where it is now (world, m)."""
+        pos, rot = self.pose(key)
+        return [
+            (pos[0] + dx, pos[1] + dy, r) for dx, dy, r in _turned(self.specs[key], math.atan2(rot[1, 0], rot[0, 0]))
+        ]
 
     def point(self, key: str, local: tuple[float, float, float] | np.ndarray) -> np.ndarray:
         pos, rot = self.pose(key)
@@ -680,7 +712,7 @@ def _above(p: np.ndarray, dz: float) -> np.ndarray:
     return p + np.array([0.0, 0.0, dz])
 
 
-def _tool_rotation(spec: ObjectSpec) -> np.ndarray:
+def _tool_rotation(spec: DemoObject) -> np.ndarray:
     """How a utensil is held: the stirring tools tip down (slightly toward the body), the knife
     blade vertical and pointing away from the demonstrator."""
     if spec.tool == "cut":
@@ -751,9 +783,10 @@ class ClipSimulator:
             elif verb == "pour":
                 self._plan_pour(w, task, rng, script, key, spec)
         elif verb == "place":
-            pos, _ = w.pose(key)
-            others = [(*w.pose(k)[0][:2], w.specs[k].radius) for k in w.bodies if k != key]
-            found = _free_spot(rng, spec.radius, others, _HAND_X[frozenset(hands)], (-0.02, 0.15))
+            pos, rot = w.pose(key)
+            others = [c for k in w.bodies if k != key for c in w.footprint(k)]
+            circles = _turned(spec, math.atan2(rot[1, 0], rot[0, 0]))
+            found = _free_spot(rng, circles, others, _HAND_X[frozenset(hands)], (-0.02, 0.15))
             spot = np.array(found if found is not None else pos[:2])
             script.event("grasp", key, hands)  # starts in hand (set up by _setup)
             down = {
@@ -772,7 +805,7 @@ class ClipSimulator:
             script.hold(float(rng.uniform(1.2, 2.0)), tremor=0.003, rng=rng)
         elif verb == "push":
             pos, _ = w.pose(key)
-            back = pos + np.array([0.0, spec.radius + 0.025, 0.03])
+            back = pos + np.array([0.0, spec.front + 0.025, 0.03])
             script.move({hands[0]: _above(back, 0.08)}, float(rng.uniform(0.7, 1.0)))
             script.move({hands[0]: back}, 0.4)
             script.event("slide", key, hands, back)
@@ -788,7 +821,7 @@ class ClipSimulator:
             raise ValueError(f"verb {verb!r} is not shown by SIM-V2C")
 
     def _plan_pour(
-        self, w: _World, task: Task, rng: np.random.Generator, script: Script, key: str, spec: ObjectSpec
+        self, w: _World, task: Task, rng: np.random.Generator, script: Script, key: str, spec: DemoObject
     ) -> None:
         tpos, _ = w.pose(task.target or "")
         tspec = w.specs[task.target or ""]
@@ -1087,7 +1120,7 @@ def _key_of(w: _World, body: int) -> str:
     return next(k for k, b in w.bodies.items() if b == body)
 
 
-def _half_parts(spec: ObjectSpec, sign: float) -> tuple[Part, ...]:
+def _half_parts(spec: DemoObject, sign: float) -> tuple[Part, ...]:
     """One half of a cut object (the flesh face toward the cut lighter), in its own frame."""
     base = spec.parts[0]
     flesh = (*np.clip(np.asarray(base.rgba[:3]) * 0.4 + 0.6, 0, 1).tolist(), 1.0)
