@@ -28,7 +28,7 @@ def lite0() -> FeatureExtractor:
     return FeatureExtractor("efficientnet-lite0", batch_size=4)
 
 
-@pytest.mark.parametrize("name", list(EXTRACTORS))
+@pytest.mark.parametrize("name", [n for n, spec in EXTRACTORS.items() if spec.grid == 1])  # -grid3: same weights
 def test_weights_are_imagenet_pretrained(name: str) -> None:
     """Real photographs shipped with scikit-image are classified into their ImageNet classes."""
     ext = FeatureExtractor(name)
@@ -62,6 +62,23 @@ def test_features_shape_batching_and_any_input_size(lite0: FeatureExtractor) -> 
     assert np.allclose(f, one_by_one, atol=1e-4)
     assert lite0(skimage.data.chelsea()[None]).shape == (1, FEATURE_DIM)  # 300x451, non-square
     assert not np.allclose(f[0], f[1])
+
+
+def test_grid_pooling_layout_and_it_tells_a_mirrored_frame_apart(lite0: FeatureExtractor) -> None:
+    """Global pooling barely changes when the frame is mirrored (which hand moved is lost); the
+    3×3 grid keeps where things are. The grid is channel-major, cells row-major."""
+    grid = FeatureExtractor("efficientnet-lite0-grid3", batch_size=4)
+    assert grid.dim == 9 * FEATURE_DIM and grid.padding_feature.shape == (grid.dim,)
+    cols = torch.arange(7.0).expand(2, FEATURE_DIM, 7, 7)  # value = column index of the 7x7 map
+    cells = grid.pool(cols).reshape(2, FEATURE_DIM, 3, 3)
+    assert np.allclose(cells[:, :, 0], [1.0, 3.0, 5.0]) and np.allclose(cells[:, :, :, 1], 3.0)
+    frame = np.full((224, 224, 3), 120, np.uint8)  # the cat in the left half of a grey frame ...
+    frame[56:168, :112] = cv2.resize(skimage.data.chelsea(), (112, 112))
+    frames = np.stack([frame, np.ascontiguousarray(frame[:, ::-1])])  # ... and in the right half
+    g, k = lite0(frames), grid(frames)
+    rel = lambda f: np.linalg.norm(f[0] - f[1]) / np.linalg.norm(f[0])  # noqa: E731
+    assert rel(k) > 3 * rel(g), (rel(g), rel(k))  # measured 0.31 and 1.29
+    assert np.allclose(k.reshape(2, FEATURE_DIM, 9).mean(-1), g, atol=0.35 * np.abs(g).max())
 
 
 def test_padding_feature_is_the_mean_frame_feature(lite0: FeatureExtractor) -> None:

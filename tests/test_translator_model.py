@@ -227,3 +227,24 @@ def test_centred_features_ignore_the_static_scene() -> None:
         with torch.inference_mode():
             same = torch.allclose(model(f, m, x), model(shifted, m, x), atol=1e-5)
         assert same == center
+
+
+def test_cell_projection_model_saves_loads_and_checks_its_extractor(tmp_path) -> None:
+    """A grid-feature model with the shared per-cell projection: save/load gives identical
+    outputs, and a folder whose extractor gives other widths is refused."""
+    torch.manual_seed(3)
+    cfg = ModelConfig(
+        vocab_size=len(VOCAB), arch="attention", feature_dim=9 * FEATURE_DIM, hidden=16, embed=8, cells=9, proj=4
+    )
+    model = Captioner(cfg).eval()
+    assert model.cell_proj.weight.shape == (4, FEATURE_DIM) and model.encoder.input_size == 36
+    data = synthetic_set(3, n_frames=30, dim=9 * FEATURE_DIM)
+    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    save_model(tmp_path / "m", model, VOCAB, "efficientnet-lite0-grid3", dtype=torch.float32)
+    loaded, _, _ = load_captioner(tmp_path / "m")
+    with torch.inference_mode():
+        assert torch.equal(greedy_decode(model, f, m)[0], greedy_decode(loaded, f, m)[0])
+    with pytest.raises(ValueError, match="gives 1280-d features"):
+        save_model(tmp_path / "bad", model, VOCAB, "efficientnet-lite0")
+    with pytest.raises(ValueError, match="cells"):
+        ModelConfig(vocab_size=len(VOCAB), feature_dim=100, cells=9)

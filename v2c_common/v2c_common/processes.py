@@ -7,6 +7,7 @@ them cleanly. Used by ``v2c-demo`` and the tests.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import subprocess
@@ -145,6 +146,12 @@ class NodeProcess:
         if self._out:
             self._out.close()
         return rc
+
+    def kill(self) -> int:
+        """SIGKILL to the process group at once (a crash: no cleanup runs); returns the exit code."""
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        return self.stop()
 
     def wait_for_output(self, text: str, timeout: float = 30.0) -> bool:
         """Wait until ``text`` appears in the log file (needs ``log_path``) or the process exits."""

@@ -23,7 +23,7 @@ import torch
 from v2c_common.language import WORDS
 from v2c_common.vocabulary import Vocabulary
 from v2c_translator.dataset.loader import sample_uniform
-from v2c_translator.features import EXTRACTORS, FEATURE_DIM, FeatureExtractor
+from v2c_translator.features import EXTRACTORS, FeatureExtractor
 from v2c_translator.models import Captioner, ModelConfig, beam_decode, greedy_decode
 
 FORMAT = "v2c-translator/1"
@@ -75,6 +75,10 @@ def save_model(
         raise ValueError(f"vocabulary has {len(vocab)} tokens but the model {model.cfg.vocab_size}")
     if extractor not in EXTRACTORS:
         raise ValueError(f"unknown extractor {extractor!r}")
+    if EXTRACTORS[extractor].dim != model.cfg.feature_dim:
+        raise ValueError(
+            f"extractor {extractor!r} gives {EXTRACTORS[extractor].dim}-d features, the model reads {model.cfg.feature_dim}"
+        )
     out = Path(model_dir)
     out.mkdir(parents=True, exist_ok=True)
     config = {
@@ -111,6 +115,11 @@ def load_captioner(model_dir: str | Path, device: str = "cpu") -> tuple[Captione
         cfg = ModelConfig(**{k: v for k, v in config["model"].items() if k in known})
         if config.get("extractor") not in EXTRACTORS:
             raise ModelLoadError(f"{d / CONFIG}: unknown extractor {config.get('extractor')!r}")
+        if EXTRACTORS[config["extractor"]].dim != cfg.feature_dim:
+            raise ModelLoadError(
+                f"{d / CONFIG}: the model reads {cfg.feature_dim}-d features, extractor "
+                f"{config['extractor']!r} gives {EXTRACTORS[config['extractor']].dim}"
+            )
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
         raise ModelLoadError(f"{d / CONFIG}: malformed config ({e})") from e
     try:
@@ -181,7 +190,13 @@ class Translator:
         vocab = vocab or Vocabulary(sorted(WORDS))
         torch.manual_seed(seed)
         cfg = ModelConfig(
-            vocab_size=len(vocab), arch=arch, rnn=rnn, feature_dim=FEATURE_DIM, hidden=hidden, embed=hidden
+            vocab_size=len(vocab),
+            arch=arch,
+            rnn=rnn,
+            feature_dim=EXTRACTORS[extractor].dim,
+            hidden=hidden,
+            embed=hidden,
+            cells=EXTRACTORS[extractor].grid ** 2,
         )
         save_model(model_dir, Captioner(cfg), vocab, extractor, metrics={}, extra={"trained": False, "seed": seed})
         return cls.load(model_dir)

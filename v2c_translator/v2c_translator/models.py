@@ -53,6 +53,12 @@ class ModelConfig:
         init_range: parameters and the paper's first decoder state are uniform in ±this.
         center: subtract each clip's mean real-frame feature from its frames (removes the static
             scene and keeps what changes: the moving hands and objects); off in the paper.
+        cells: spatial cells each frame's feature holds (1: globally pooled; 9: a 3×3 grid,
+            ``features.EXTRACTORS[...-grid3]``), stored channel-major (``feature_dim / cells``
+            channels, each over all cells).
+        proj: if > 0, a linear map shared by every cell takes its channels to ``proj`` values
+            (with a ReLU) before the encoder, which then reads ``cells * proj`` values per frame
+            (what one channel means does not depend on where it is seen: fewer parameters to learn).
     """
 
     vocab_size: int
@@ -66,6 +72,8 @@ class ModelConfig:
     dropout: float = 0.0
     init_range: float = 0.1
     center: bool = False
+    cells: int = 1
+    proj: int = 0
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
@@ -74,6 +82,13 @@ class ModelConfig:
             raise ValueError(f"rnn must be one of {RNNS}, got {self.rnn!r}")
         if min(self.vocab_size - 4, self.feature_dim, self.hidden, self.embed, self.n_frames, self.max_words) < 1:
             raise ValueError(f"sizes must be positive (and vocab_size > 4): {self}")
+        if self.cells < 1 or self.feature_dim % self.cells or self.proj < 0:
+            raise ValueError(f"feature_dim {self.feature_dim} must split into cells={self.cells}; proj >= 0")
+
+    @property
+    def encoder_input(self) -> int:
+        """Values per frame the encoder (or the mean-pool decoder) reads."""
+        return self.cells * self.proj if self.proj else self.feature_dim
 
 
 class Captioner(nn.Module):
@@ -82,10 +97,12 @@ class Captioner(nn.Module):
     def __init__(self, cfg: ModelConfig):
         super().__init__()
         self.cfg = cfg
-        h, e, d = cfg.hidden, cfg.embed, cfg.feature_dim
+        h, e, d = cfg.hidden, cfg.embed, cfg.encoder_input
         rnn_cls = nn.LSTM if cfg.rnn == "lstm" else nn.GRU
         cell_cls = nn.LSTMCell if cfg.rnn == "lstm" else nn.GRUCell
         self.embedding = nn.Embedding(cfg.vocab_size, e)
+        if cfg.proj:
+            self.cell_proj = nn.Linear(cfg.feature_dim // cfg.cells, cfg.proj)
         dec_in = {"paper": h + e, "meanpool": d + e, "seq2seq": e, "attention": h + e}[cfg.arch]
         self.decoder = cell_cls(dec_in, h)
         if cfg.arch != "meanpool":
@@ -120,6 +137,10 @@ class Captioner(nn.Module):
             mean = (feats * maskf[..., None]).sum(1, keepdim=True) / maskf.sum(1)[:, None, None]
             feats = (feats - mean) * maskf[..., None]
         feats = self.dropout(feats)
+        if self.cfg.proj:
+            b, n, _ = feats.shape
+            cells = feats.view(b, n, -1, self.cfg.cells).transpose(2, 3)  # (B, n, cells, channels)
+            feats = F.relu(self.cell_proj(cells)).flatten(2)
         if self.cfg.arch == "meanpool":
             return {"pooled": (feats * maskf[..., None]).sum(1) / maskf.sum(1, keepdim=True)}
         if self.cfg.arch == "paper":

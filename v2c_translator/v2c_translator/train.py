@@ -25,7 +25,7 @@ from tqdm import tqdm
 
 from v2c_common.seeding import seed_everything
 from v2c_common.vocabulary import Vocabulary
-from v2c_translator.features import EXTRACTORS, FEATURE_DIM, FeatureSet
+from v2c_translator.features import EXTRACTORS, FeatureSet
 from v2c_translator.models import ARCHS, PAD_ID, RNNS, Captioner, ModelConfig, greedy_decode, sequence_loss
 
 
@@ -42,7 +42,8 @@ class TrainConfig:
         test_splits: splits scored once after model selection: ``split`` (of ``dataset``) or
             ``ROOT:split`` (another dataset, e.g. the SIM-V2C ``hard`` corpus; reported as ``<name>:split``).
         n_frames: frames per clip.
-        hidden, embed, dropout, center: see :class:`~v2c_translator.models.ModelConfig`.
+        hidden, embed, dropout, center, proj: see :class:`~v2c_translator.models.ModelConfig`
+            (its ``cells`` come from the extractor's grid).
         lr: Adam learning rate. batch_size: clips per step.
         max_epochs, patience: epoch budget and early-stopping patience (epochs).
         max_words: longest command, EOC included.
@@ -64,6 +65,7 @@ class TrainConfig:
     embed: int = 512
     dropout: float = 0.0
     center: bool = False
+    proj: int = 0
     lr: float = 1e-4
     batch_size: int = 16
     max_epochs: int = 100
@@ -228,8 +230,9 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     splits = {k: cache_split(root, s, ext, cfg.n_frames, progress=progress) for k, (root, s) in sources.items()}
     vocab = Vocabulary.build(splits[cfg.train_split].commands)
     model_cfg = ModelConfig(
-        vocab_size=len(vocab), arch=cfg.arch, rnn=cfg.rnn, feature_dim=FEATURE_DIM, hidden=cfg.hidden,
+        vocab_size=len(vocab), arch=cfg.arch, rnn=cfg.rnn, feature_dim=EXTRACTORS[cfg.extractor].dim, hidden=cfg.hidden,
         embed=cfg.embed, n_frames=cfg.n_frames, max_words=cfg.max_words, dropout=cfg.dropout, center=cfg.center,
+        cells=EXTRACTORS[cfg.extractor].grid ** 2, proj=cfg.proj,
     )  # fmt: skip
     model, history, best = fit(
         model_cfg, vocab, splits[cfg.train_split], splits[cfg.val_split], lr=cfg.lr, batch_size=cfg.batch_size,

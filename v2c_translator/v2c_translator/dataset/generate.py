@@ -89,6 +89,9 @@ class GeneratorConfig:
         camera_yaw_deg: camera yaw jitter around the front view, ± (degrees).
         camera_pitch_deg: camera pitch jitter, ± (degrees).
         camera_distance: camera distance jitter, ± fraction.
+        camera_fov_deg: vertical field of view (degrees); narrower frames the table and hands
+            tighter (objects span more pixels).
+        camera_look_at: point the camera looks at, before jitter (m, world).
         light_jitter: 0 = fixed lighting, 1 = full range of light direction, colour and strength.
         colour_jitter: ± jitter of object colours (0..1 per channel).
         table_colours: pick table, wall and floor colours and wall tiling at random (else fixed ones).
@@ -119,6 +122,8 @@ class GeneratorConfig:
     camera_yaw_deg: float = 15.0
     camera_pitch_deg: float = 10.0
     camera_distance: float = 0.2
+    camera_fov_deg: float = 52.0
+    camera_look_at: tuple[float, float, float] = (0.0, 0.14, 1.1)
     light_jitter: float = 1.0
     colour_jitter: float = 0.15
     table_colours: bool = True
@@ -465,7 +470,7 @@ def _draw_scene(plan: VideoPlan, config: GeneratorConfig, rng: np.random.Generat
     yaw = math.radians(rng.uniform(-config.camera_yaw_deg, config.camera_yaw_deg))
     pitch = math.radians(14.0 + rng.uniform(-config.camera_pitch_deg, config.camera_pitch_deg))
     dist = 1.2 * (1 + rng.uniform(-config.camera_distance, config.camera_distance))
-    target = (0.0, 0.14, 1.1)
+    target = config.camera_look_at
     eye = (
         target[0] - dist * math.cos(pitch) * math.sin(yaw),
         target[1] - dist * math.cos(pitch) * math.cos(yaw),
@@ -497,7 +502,7 @@ def _draw_scene(plan: VideoPlan, config: GeneratorConfig, rng: np.random.Generat
         )
     else:
         table, backdrop = (0.6, 0.45, 0.3, 1.0), Backdrop()
-    camera = Camera(tuple(round(v, 5) for v in eye), target, 52.0, config.width, config.height)  # type: ignore[arg-type]
+    camera = Camera(tuple(round(v, 5) for v in eye), target, config.camera_fov_deg, config.width, config.height)  # type: ignore[arg-type]
     return Scene(plan.seed, tuple(objects), camera, light, proportions, person, table, backdrop)
 
 
