@@ -89,8 +89,10 @@ class GeneratorConfig:
         camera_yaw_deg: camera yaw jitter around the front view, ± (degrees).
         camera_pitch_deg: camera pitch jitter, ± (degrees).
         camera_distance: camera distance jitter, ± fraction.
-        camera_fov_deg: vertical field of view (degrees); narrower frames the table and hands
-            tighter (objects span more pixels).
+        camera_fov_deg: vertical field of view (degrees). 38° frames the table top, the hands and
+            the demonstrator's torso (the head is out of view); at 52° (the first corpora) the whole
+            upper body showed and an object spanned ~10 px of the CNN's 224 px input: a linear probe
+            on its features named the object no better than the majority class.
         camera_look_at: point the camera looks at, before jitter (m, world).
         light_jitter: 0 = fixed lighting, 1 = full range of light direction, colour and strength.
         colour_jitter: ± jitter of object colours (0..1 per channel).
@@ -122,8 +124,8 @@ class GeneratorConfig:
     camera_yaw_deg: float = 15.0
     camera_pitch_deg: float = 10.0
     camera_distance: float = 0.2
-    camera_fov_deg: float = 52.0
-    camera_look_at: tuple[float, float, float] = (0.0, 0.14, 1.1)
+    camera_fov_deg: float = 38.0
+    camera_look_at: tuple[float, float, float] = (0.0, 0.10, 1.0)
     light_jitter: float = 1.0
     colour_jitter: float = 0.15
     table_colours: bool = True
