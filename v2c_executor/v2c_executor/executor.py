@@ -33,7 +33,7 @@ from v2c_executor.primitives import (
 )
 from v2c_executor.wbc.controller import WbcConfig, WholeBodyController
 from v2c_executor.wbc.model import KinematicModel
-from v2c_executor.wbc.tasks import ComTask, FramePoseTask, GazeTask, PostureTask, Task
+from v2c_executor.wbc.tasks import ComTask, FramePoseTask, GazeTask, PostureTask, Task, UprightTask
 from v2c_vision.core import DetectedObject
 
 IDLE, RUNNING, REFUSED = "idle", "running", "refused"
@@ -49,6 +49,11 @@ class ExecutorConfig:
         primitives: motion settings.
         reach: farthest object or target from the acting shoulder that is attempted (m).
         hand_gain: hand task convergence rate (1/s).
+        hand_max_speed: bound on the hand speed the hand task asks for to close its error (m/s):
+            a hand that falls behind its target (an arm joint at its limit) makes the QP throw
+            the waist and legs after it at the hand gain × the gap otherwise, and that lunge
+            (waist roll at 1 rad/s within 0.1 s) slid the feet and felled the robot.
+        hand_max_angular_speed: the same for the hand's rotation (rad/s).
         hand_orientation_cost: weight of hand orientation relative to position.
         hand_feedback_limit: largest correction of a hand target for the measured hand's gap to
             the model's (m). Off by default: the plant's implicit arm servos track within a
@@ -60,6 +65,10 @@ class ExecutorConfig:
         pelvis_position_cost: share of that weight on keeping the pelvis where it was (no crouching).
         com_weight: weight of keeping the CoM over the middle of the feet (the support polygon
             is a hard limit besides).
+        torso_weight: weight of keeping the torso upright (its yaw stays free for reaching; 0:
+            off). Without it a hand whose arm reaches a joint limit is chased by rolling the
+            waist, fast enough (1 rad/s within 0.1 s, 400 N·m at the waist) to slide the feet
+            and fell the robot.
         com_shift_time: time over which the CoM target moves from where the CoM is when a
             command starts to the middle of the feet (s; minimum-jerk). A target that jumps
             makes the QP jerk the whole body at the first tick, and that impulse rocks the
@@ -67,10 +76,12 @@ class ExecutorConfig:
     """
 
     control_rate: float = 500.0
-    wbc: WbcConfig = field(default_factory=WbcConfig)
+    wbc: WbcConfig = field(default_factory=lambda: WbcConfig(acceleration_limit=20.0))
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     reach: float = 1.0
     hand_gain: float = 20.0
+    hand_max_speed: float = 1.0
+    hand_max_angular_speed: float = 6.0
     hand_orientation_cost: float = 0.5
     hand_feedback_limit: float = 0.0
     posture_weight: float = 1e-3
@@ -79,6 +90,7 @@ class ExecutorConfig:
     pelvis_position_cost: float = 0.1
     com_weight: float = 1.0
     com_shift_time: float = 1.5
+    torso_weight: float = 1.0
 
     def __post_init__(self) -> None:
         if self.control_rate < 500.0:
@@ -261,6 +273,7 @@ class Executor:
         q = self.plant.configuration()
         self.q_cmd[:7] = q[:7]
         self.wbc.set_stance(self.q_cmd)
+        self.wbc.reset_motion()
         c = self.config
         pelvis = self.robot.placement(self.robot.spec.pelvis_frame).copy()
         pelvis.rotation = pin.exp3(np.array([0.0, 0.0, pin.log3(pelvis.rotation)[2]]))  # level, same heading
@@ -273,6 +286,8 @@ class Executor:
             ),
             self.com_task,
         ]
+        if c.torso_weight > 0 and self.robot.spec.torso_frame:
+            self.balance.append(UprightTask(self.robot.spec.torso_frame, weight=c.torso_weight))
         self.targets = Targets(hands=self._hands_at(self.q_cmd, q), synergy=dict(self.synergy))
         self.status = Status(RUNNING, text, steps[0].name, queued=len(self.queue))
 
@@ -345,7 +360,16 @@ class Executor:
             if norm > c.hand_feedback_limit:
                 gap *= c.hand_feedback_limit / norm
             target = pin.SE3(pose.rotation, pose.translation + gap)
-            tasks.append(FramePoseTask(frame, target, orientation_cost=c.hand_orientation_cost, gain=c.hand_gain))
+            tasks.append(
+                FramePoseTask(
+                    frame,
+                    target,
+                    orientation_cost=c.hand_orientation_cost,
+                    gain=c.hand_gain,
+                    max_speed=c.hand_max_speed,
+                    max_angular_speed=c.hand_max_angular_speed,
+                )
+            )
         if self.com_path is not None:
             t0, start, end = self.com_path
             s = min_jerk((self.plant.time - t0) / c.com_shift_time)

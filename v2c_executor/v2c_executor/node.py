@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pinocchio as pin
@@ -38,7 +39,6 @@ from v2c_executor.executor import Executor, ExecutorConfig, Status
 from v2c_executor.primitives import PrimitiveConfig
 from v2c_executor.robots import default_spec
 from v2c_executor.sim_plant import SimPlant
-from v2c_executor.wbc.controller import WbcConfig
 from v2c_executor.wbc.model import KinematicModel
 from v2c_vision.markers import objects_from_markers
 
@@ -73,7 +73,7 @@ class ExecutorNode(Node):
         try:
             config = ExecutorConfig(
                 control_rate=p["control_rate"],
-                wbc=WbcConfig(solver=p["solver"], com_margin=p["com_margin"]),
+                wbc=replace(ExecutorConfig().wbc, solver=p["solver"], com_margin=p["com_margin"]),
                 primitives=PrimitiveConfig(speed=p["speed"]),
                 reach=p["reach"],
                 hand_gain=p["hand_gain"],

@@ -281,51 +281,106 @@ def _horizontal(v: np.ndarray) -> np.ndarray:
     return v / (np.linalg.norm(v) + 1e-12)
 
 
-def grasp_pose(obj: DetectedObject, side: str) -> pin.SE3:
-    """Side-grasp frame pose (world) for one hand on a perceived object.
+APPROACH_TURN = np.radians(50.0)
+"""How far (rad) a side grasp of a round object may turn its approach away from the hand's natural
+direction to keep the hand clear of other objects (and a cup's handle clear of the hand)."""
+HAND_FOOTPRINT = np.array(
+    [(x, z) for x in (-0.14, -0.1, -0.06, -0.02, 0.02, 0.06, 0.1, 0.13) for z in (-0.12, -0.08, -0.04, 0.0)]
+    + [(x, z) for x in (0.06, 0.1, 0.13) for z in (0.04, 0.08)]
+)
+"""Points (grasp x = along the fingers, grasp z = approach; m) of the region the hand and wrist
+sweep from the pre-grasp pose to the grasp pose and while closing, in the grasp frame."""
+CLEARANCE_WANTED = 0.02
+"""Clearance (m) from other objects beyond which a grasp approach is not preferred for more."""
 
-    What is grasped: the largest wrap-grasp (``w-grasp``) region; for a round vessel without one
-    (a cup: its ``grasp`` region is a handle, too thin and too far out for the hand to close on)
-    the body itself; else the largest ``grasp`` region; else the whole object.
 
-    The palm faces the object from the hand's natural direction (:data:`NATURAL_APPROACH`):
-    along it for round objects (cylinder, sphere), along the box face normal closest to it for
-    boxes. A cup's approach turns (by at most :data:`HANDLE_AVOID`) so that its handle points as
-    far away from the palm as possible. The palm sits on the surface: the centre of the grasp
-    region moved back along the approach by the object's radius (round) or half depth (box).
-    The flexion axis y is vertical, signed so that y points down for the right hand and up for
-    the left (the hands mirror each other); the fingers point forward, the thumb back.
-    """
-    rot = np.asarray(obj.rotation, float)
+def _grasp_region(obj: DetectedObject) -> tuple[np.ndarray, np.ndarray, bool]:
+    """(centre, extent, vessel): what a side grasp closes on. The largest wrap-grasp (``w-grasp``)
+    region; for a round vessel without one (a cup: its ``grasp`` region is a handle, too thin and
+    too far out for the hand to close on) the body itself; else the largest ``grasp`` region; else
+    the whole object."""
     wrap = obj.parts_of("w-grasp")
-    handles = obj.parts_of("grasp")
-    round_ = obj.shape in ("cylinder", "sphere")
-    vessel = round_ and not wrap and bool(obj.parts_of("contain"))
-    parts = wrap or ([] if vessel else handles)
+    vessel = obj.shape in ("cylinder", "sphere") and not wrap and bool(obj.parts_of("contain"))
+    parts = wrap or ([] if vessel else obj.parts_of("grasp"))
     if parts:
         part = max(parts, key=lambda p: p.pixel_count)
-        centre, extent = np.asarray(part.position, float), np.asarray(part.extent, float)
-    else:
-        centre, extent = np.asarray(obj.position, float), np.asarray(obj.extent, float)
+        return np.asarray(part.position, float), np.asarray(part.extent, float), vessel
+    return np.asarray(obj.position, float), np.asarray(obj.extent, float), vessel
+
+
+def grasp_approaches(obj: DetectedObject, side: str) -> list[tuple[np.ndarray, float]]:
+    """Candidate horizontal approach directions of a side grasp, each with a preference (higher is
+    better): for round objects every 10° within :data:`APPROACH_TURN` of the hand's natural
+    direction (:data:`NATURAL_APPROACH`), preferring it, and for a cup the direction that puts
+    its handle farthest from the palm; for boxes the horizontal face normal closest to it."""
     natural = NATURAL_APPROACH[side]
-    if round_:
-        z = natural
+    rot = np.asarray(obj.rotation, float)
+    if obj.shape in ("cylinder", "sphere"):
+        handles = obj.parts_of("grasp")
+        _, _, vessel = _grasp_region(obj)
+        handle = None
         if vessel and handles:
             handle = _horizontal(np.asarray(max(handles, key=lambda p: p.pixel_count).position) - obj.position)
-            angles = np.linspace(-HANDLE_AVOID, HANDLE_AVOID, 31)
-            cands = [pin.exp3(np.array([0.0, 0.0, a])) @ natural for a in angles]
-            z = max(cands, key=lambda c: float(c @ handle) + 0.3 * float(c @ natural))
-        # the round body's radius: its smaller horizontal extent (a handle lengthens the other)
+        out = []
+        for a in np.linspace(-APPROACH_TURN, APPROACH_TURN, 11):
+            z = pin.exp3(np.array([0.0, 0.0, a])) @ natural
+            pref = 0.02 * float(z @ natural) + (0.05 * float(z @ handle) if handle is not None else 0.0)
+            out.append((z, pref))
+        return out
+    faces = [_horizontal(sign * rot[:, k]) for k in range(3) for sign in (1.0, -1.0) if abs(rot[2, k]) < 0.5]
+    z = max(faces, key=lambda f: float(f @ natural)) if faces else natural
+    return [(z, 0.0)]
+
+
+def grasp_pose(obj: DetectedObject, side: str, approach: np.ndarray | None = None) -> pin.SE3:
+    """Side-grasp frame pose (world) for one hand on a perceived object.
+
+    The palm faces the grasp region (:func:`_grasp_region`) along ``approach`` (horizontal; by
+    default the most preferred of :func:`grasp_approaches`) and sits on its surface: the region's
+    centre moved back along the approach by the object's radius (round: its smaller horizontal
+    extent, as a handle lengthens the other) or half depth (box). The flexion axis y is vertical,
+    down for the right hand and up for the left (the hands mirror each other); the fingers point
+    forward, the thumb back.
+    """
+    rot = np.asarray(obj.rotation, float)
+    centre, extent, _ = _grasp_region(obj)
+    z = approach if approach is not None else max(grasp_approaches(obj, side), key=lambda c: c[1])[0]
+    z = _horizontal(np.asarray(z, float))
+    if obj.shape in ("cylinder", "sphere"):
         horizontal = [float(extent[k]) for k in range(3) if abs(rot[2, k]) < 0.5] or [float(extent[0])]
         depth = 0.5 * min(horizontal)
     else:
-        faces = [sign * rot[:, k] for k in range(3) for sign in (1.0, -1.0) if abs(rot[2, k]) < 0.5]
-        z = max(faces, key=lambda a: float(a @ natural)) if faces else natural
-        z = _horizontal(z)
         depth = 0.5 * float(np.abs(rot.T @ z) @ extent)
     y = np.array([0.0, 0.0, -1.0 if side == "right" else 1.0])
     x = np.cross(y, z)
     return pin.SE3(np.column_stack([x, y, z]), centre - depth * z)
+
+
+def hand_clearance(grasp: pin.SE3, others: list[DetectedObject]) -> float:
+    """Smallest horizontal distance (m) between the region a hand sweeps to ``grasp``
+    (:data:`HAND_FOOTPRINT`) and the footprint circles of ``others`` that rise above the lowest
+    finger (inf without any)."""
+    pts = grasp.translation[:2] + HAND_FOOTPRINT @ np.vstack([grasp.rotation[:2, 0], grasp.rotation[:2, 2]])
+    best = np.inf
+    for o in others:
+        if float(top(o)[2]) < grasp.translation[2] - 0.045:
+            continue
+        radius = 0.5 * float(np.hypot(o.extent[0], o.extent[1]))
+        best = min(best, float(np.min(np.linalg.norm(pts - np.asarray(o.position)[:2], axis=1))) - radius)
+    return best
+
+
+def best_grasp(obj: DetectedObject, side: str, objects: Mapping[str, DetectedObject], floor: float) -> pin.SE3:
+    """The side grasp among :func:`grasp_approaches` whose swept hand region keeps clearest of the
+    other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), its frame
+    raised to at least ``floor`` (m, world z)."""
+    others = [o for n, o in objects.items() if n not in (obj.name, "table")]
+    scored = []
+    for z, pref in grasp_approaches(obj, side):
+        g = grasp_pose(obj, side, z)
+        g.translation = np.array([g.translation[0], g.translation[1], max(g.translation[2], floor)])
+        scored.append((min(hand_clearance(g, others), CLEARANCE_WANTED) + pref, g))
+    return max(scored, key=lambda sg: sg[0])[1]
 
 
 def bimanual_grasps(obj: DetectedObject) -> dict[str, pin.SE3]:
@@ -446,15 +501,18 @@ class Reach(Primitive):
     def plan(self, view: WorldView) -> list[Phase]:
         c = self.config
         obj = _seen(view, self.obj)
-        grasps = bimanual_grasps(obj) if len(self.sides) == 2 else {s: grasp_pose(obj, s) for s in self.sides}
+        table = view.objects.get("table")
+        floor = top(table)[2] + c.support_clearance if table is not None else -np.inf
+        if len(self.sides) == 2:
+            grasps = bimanual_grasps(obj)
+        else:
+            grasps = {s: best_grasp(obj, s, view.objects, floor) for s in self.sides}
         along = 0.0 if len(self.sides) == 2 else c.finger_offset
         grasps = {
             s: pin.SE3(g.rotation, g.translation - c.grasp_clearance * g.rotation[:, 2] - along * g.rotation[:, 0])
             for s, g in grasps.items()
         }
-        table = view.objects.get("table")
         if table is not None:
-            floor = top(table)[2] + c.support_clearance
             for g in grasps.values():
                 if abs(g.rotation[2, 2]) < 0.5:  # side grasp (approach roughly horizontal)
                     g.translation = np.array([g.translation[0], g.translation[1], max(g.translation[2], floor)])

@@ -32,6 +32,7 @@ def walkman_spec() -> RobotSpec:
         arm_joints={s: tuple(H.JOINT_GROUPS[f"{s}_arm"]) for s in SIDES},
         camera_frame=H.HEAD_CAMERA,
         pelvis_frame=H.PELVIS,
+        torso_frame=H.TORSO,
         hand_spheres=hands,
         body_spheres=body,
     )

@@ -10,7 +10,14 @@ Two servo kinds, both running at the physics rate:
 * The 30 body joints (``PlantConfig.implicit_joints``): PyBullet's constraint-based
   position motors (``POSITION_CONTROL``), solved implicitly together with the contacts, with
   ``implicit_position_gain`` / ``implicit_velocity_gain`` and each joint's effort limit. An
-  implicit servo stays stable however stiff. The legs need that: they carry the whole body, and
+  implicit servo stays stable however stiff. Targets arrive at the control rate (500 Hz), the
+  servos run at the physics rate (1 kHz): each servo follows a reference that moves from the
+  previous target to the new one over the interval between them (one command period late) at
+  their rate of change, as its target velocity. A reference that jumps once per command with a
+  zero target velocity makes the stiff motor accelerate and brake the joint within every
+  command period: ±80 N·m at 500 Hz on a shoulder moving at 0.3 rad/s, hip, waist and
+  shoulder torques at their limits on an ordinary reach, and a vibration that walked the feet
+  across the floor (2-3 cm of slip). The legs need that: they carry the whole body, and
   the explicit gains below come from each joint's inertia in the *free-floating* mass matrix,
   which for a leg joint is only the light limb's; standing, the joint carries the body, so an
   explicit knee or hip servo is underdamped (damping ratio ≈ 0.07) and the body sways on its
@@ -177,6 +184,10 @@ class RobotPlant:
         self.world.set_body_pose(self.body, yaw_pose(x, y, -lowest, self.config.base_yaw))
         pb.resetBaseVelocity(self.body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], physicsClientId=c)
         self.targets = np.clip(q, self.lower, self.upper)
+        self._target_velocity = np.zeros(len(q))
+        self._target_time = np.full(len(q), -np.inf)
+        self._target_interval = np.zeros(len(q))
+        self._previous_target = self.targets.copy()
 
     def _gains(self) -> tuple[np.ndarray, np.ndarray]:
         c = self.world.client
@@ -202,7 +213,14 @@ class RobotPlant:
             if not np.isfinite(value):
                 raise ValueError(f"target for {name} is not finite: {value}")
             k = self._pos[name]
-            self.targets[k] = min(max(float(value), self.lower[k]), self.upper[k])
+            new = min(max(float(value), self.lower[k]), self.upper[k])
+            elapsed = self.world.time - self._target_time[k]
+            moving = 0.0 < elapsed <= 0.05
+            self._target_velocity[k] = (new - self.targets[k]) / elapsed if moving else 0.0
+            self._target_interval[k] = elapsed if moving else 0.0
+            self._previous_target[k] = self.targets[k] if moving else new
+            self._target_time[k] = self.world.time
+            self.targets[k] = new
 
     def set_hand(self, side: str, synergy: float) -> None:
         """Open (0) or close (1) one hand (``"left"``/``"right"``) through its synergy."""
@@ -231,6 +249,15 @@ class RobotPlant:
             self.kp * (self.targets - q) - self.kd * qd + self._gravity, -self.effort_limit, self.effort_limit
         )
         imp = self._implicit
+        # the position reference moves from the previous target to the new one over the interval
+        # between the two commands (one command period late), at the rate the targets move
+        since = self.world.time - self._target_time
+        fresh = self._target_interval > 0.0
+        share = np.clip(since / np.where(fresh, self._target_interval, 1.0), 0.0, 1.0)
+        reference = np.where(
+            fresh, self._previous_target + share * (self.targets - self._previous_target), self.targets
+        )
+        velocity = np.where(fresh & (since < self._target_interval), self._target_velocity, 0.0)
         self._effort = np.where(imp, [s[3] for s in states], tau)
         pb.setJointMotorControlArray(
             self.body, self._explicit_index, pb.TORQUE_CONTROL, forces=tau[~imp], physicsClientId=c
@@ -239,7 +266,8 @@ class RobotPlant:
             self.body,
             self._implicit_index,
             pb.POSITION_CONTROL,
-            targetPositions=self.targets[imp],
+            targetPositions=reference[imp],
+            targetVelocities=velocity[imp],
             forces=self.effort_limit[imp],
             positionGains=[self.config.implicit_position_gain] * len(self._implicit_index),
             velocityGains=[self.config.implicit_velocity_gain] * len(self._implicit_index),

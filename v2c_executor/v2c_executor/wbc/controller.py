@@ -1,6 +1,6 @@
 """The whole-body QP: one tick turns tasks and limits into joint and base velocities.
 
-    minimise   Σ_i w_i ‖C_i (J_i v + k_i e_i)‖² + λ‖v‖²
+    minimise   Σ_i w_i ‖C_i (J_i v + r_i)‖² + λ‖v‖²    (r_i = k_i e_i, optionally bounded)
     subject to J_s v = −k_s e_s                 (soles fixed, hard)
                G v ≤ h                          (support polygon, self-collision)
                lb ≤ v ≤ ub                      (joint position and velocity limits)
@@ -42,10 +42,21 @@ class WbcConfig:
         damping: Tikhonov weight λ on ‖v‖².
         position_limit_gain: share of the remaining joint range one tick may use, in (0, 1].
         joint_velocity_cap: bound on any joint speed (rad/s).
-        base_velocity_limit: bound on each base velocity component (m/s, rad/s).
+        base_velocity_limit: bound on each base velocity component (m/s, rad/s). The pelvis of a
+            standing humanoid only sways: a QP free to shift it at metres per second (to chase a
+            hand target out of the arm's reach) slid 115 kg 13 cm sideways in 0.6 s, faster than
+            the physical robot's hips follow, and it toppled over its sole edge.
         sole_gain: convergence rate of the fixed-sole equalities (1/s).
         com_margin: shrink of the support polygon (m).
         com_gain: velocity-damper gain of the support polygon limit.
+        acceleration_limit: bound on how much any arm joint velocity may change per second
+            (rad/s²), ``None``: off (a stateless controller, as the unit tests drive it).
+        trunk_acceleration_limit: the same for the legs, waist and neck (rad/s²).
+        base_acceleration_limit: the same for the floating base (m/s², rad/s²).
+            These bound v within v_prev ± a·dt each tick (relaxed where the joint limits need
+            it, dropped for a tick whose QP they make infeasible). A velocity step of the trunk
+            at the first tick of a motion (a waist yaw at 1.2 rad/s from rest) throws the
+            upper body's reaction torque onto the soles, more than their friction holds.
         collision_distance: minimum hand-to-body clearance (m).
         collision_gain: velocity-damper gain of the self-collision limit.
     """
@@ -56,10 +67,13 @@ class WbcConfig:
     damping: float = 1e-4
     position_limit_gain: float = 0.5
     joint_velocity_cap: float = 3.0
-    base_velocity_limit: float = 2.0
+    base_velocity_limit: float = 0.2
     sole_gain: float = 50.0
     com_margin: float = 0.03
     com_gain: float = 0.5
+    acceleration_limit: float | None = None
+    trunk_acceleration_limit: float = 4.0
+    base_acceleration_limit: float = 1.0
     collision_distance: float = 0.02
     collision_gain: float = 0.5
 
@@ -168,6 +182,24 @@ class WholeBodyController:
         self._osqp = OsqpSolver(config.osqp_eps) if config.solver == "osqp" else None
         self.soles: list[FramePoseTask] = []
         self.set_stance(self.robot.q)
+        self.v_prev = np.zeros(robot.nv)
+        arm = {j for joints in robot.spec.arm_joints.values() for j in joints}
+        if config.acceleration_limit is not None:
+            self.acceleration = np.concatenate(
+                [
+                    np.full(6, config.base_acceleration_limit),
+                    [
+                        config.acceleration_limit if n in arm else config.trunk_acceleration_limit
+                        for n in robot.joint_names
+                    ],
+                ]
+            )
+        else:
+            self.acceleration = None
+
+    def reset_motion(self) -> None:
+        """Forget the last velocity (the robot is at rest): the next tick accelerates from zero."""
+        self.v_prev = np.zeros(self.robot.nv)
 
     def set_stance(self, q: np.ndarray) -> None:
         """Hold both soles where they are at ``q`` (hard equalities) and take the support polygon there."""
@@ -193,31 +225,42 @@ class WholeBodyController:
         P = self.config.damping * np.eye(nv)
         c = np.zeros(nv)
         for task in tasks:
-            jac, err = task.jacobian(robot), task.error(robot)
+            jac, rate = task.jacobian(robot), task.rate(robot)
             rows = task.cost_rows()
-            w = task.weight * (np.ones(len(err)) if rows is None else rows)
+            w = task.weight * (np.ones(len(rate)) if rows is None else rows)
             wj = jac * w[:, None]
             P += jac.T @ wj
-            c += wj.T @ (task.gain * err)
+            c += wj.T @ rate
         A = np.vstack([s.jacobian(robot) for s in self.soles])
         b = np.concatenate([-s.gain * s.error(robot) for s in self.soles])
         Gh = [lim.inequalities(robot, self.config.dt) for lim in self.inequality_limits]
         G = np.vstack([g for g, _ in Gh])
         h = np.concatenate([h for _, h in Gh])
         lb, ub = self.bounds()
-        if self._osqp is not None:
-            v, reason = self._osqp.solve(P, c, G, h, A, b, lb, ub)
-        else:
-            try:
-                v = qpsolvers.solve_qp(P, c, G, h, A, b, lb, ub, solver=self.config.solver)
-            except (ValueError, qpsolvers.SolverError) as e:
-                v, reason = None, f"QP solver error: {e}"
-            else:
-                reason = "" if v is not None else f"{self.config.solver}: no solution"
+        boxes = [(lb, ub)]
+        if self.acceleration is not None:
+            step = self.acceleration * self.config.dt
+            # inside the hard box wherever the joint limits ask for more than the acceleration allows
+            boxes.insert(0, (np.clip(self.v_prev - step, lb, ub), np.clip(self.v_prev + step, lb, ub)))
+        for lo, hi in boxes:
+            v, reason = self._solve_qp(P, c, G, h, A, b, lo, hi)
+            if v is not None and np.all(np.isfinite(v)):
+                break
         if v is None or not np.all(np.isfinite(v)):
+            self.v_prev = np.zeros(nv)
             return Solution(np.zeros(nv), False, time.perf_counter() - t0, reason=reason or "QP returned NaN")
-        clamped = np.clip(v, lb, ub)
+        clamped = np.clip(v, lo, hi)
+        self.v_prev = clamped
         return Solution(clamped, True, time.perf_counter() - t0, float(np.max(np.abs(clamped - v))))
+
+    def _solve_qp(self, P, c, G, h, A, b, lb, ub) -> tuple[np.ndarray | None, str]:
+        if self._osqp is not None:
+            return self._osqp.solve(P, c, G, h, A, b, lb, ub)
+        try:
+            v = qpsolvers.solve_qp(P, c, G, h, A, b, lb, ub, solver=self.config.solver)
+        except (ValueError, qpsolvers.SolverError) as e:
+            return None, f"QP solver error: {e}"
+        return v, "" if v is not None else f"{self.config.solver}: no solution"
 
     def integrate(self, q: np.ndarray, v: np.ndarray) -> np.ndarray:
         """q ⊕ v·dt (the bounds on v keep the joints inside their limits)."""

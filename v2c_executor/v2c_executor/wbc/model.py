@@ -44,6 +44,7 @@ class RobotSpec:
         arm_joints: arm name → the arm's joints, shoulder to wrist.
         camera_frame: head camera optical frame (z forward, x right, y down).
         pelvis_frame: frame whose tilt the controller keeps level.
+        torso_frame: the upper body's frame, kept upright (yaw free); empty: none.
         hand_spheres: arm name → spheres around the hand (self-collision, moving side).
         body_spheres: spheres around torso and legs (self-collision, static side).
     """
@@ -57,6 +58,7 @@ class RobotSpec:
     arm_joints: dict[str, tuple[str, ...]]
     camera_frame: str
     pelvis_frame: str
+    torso_frame: str = ""
     hand_spheres: dict[str, tuple[CollisionSphere, ...]] = field(default_factory=dict)
     body_spheres: tuple[CollisionSphere, ...] = ()
 
@@ -81,7 +83,8 @@ class KinematicModel:
         self._frame_ids: dict[str, int] = {}
         if self.model.nq != self.model.nv + 1:
             raise ValueError("every body joint must be a 1-DoF revolute or prismatic joint with limits")
-        for frame in (*spec.soles, *spec.grasp_frames.values(), spec.camera_frame, spec.pelvis_frame):
+        frames = (*spec.soles, *spec.grasp_frames.values(), spec.camera_frame, spec.pelvis_frame)
+        for frame in (*frames, *([spec.torso_frame] if spec.torso_frame else [])):
             if not self.model.existFrame(frame):
                 raise ValueError(f"frame {frame!r} missing from the URDF")
         self.joint_names: tuple[str, ...] = tuple(self.model.names[2:])

@@ -31,6 +31,10 @@ class Task:
         """Per-row cost multipliers (None: all ones)."""
         return None
 
+    def rate(self, robot: KinematicModel) -> np.ndarray:
+        """The error rate the controller asks for (J v = -rate): ``gain · e``."""
+        return self.gain * self.error(robot)
+
 
 class FramePoseTask(Task):
     """6D pose of a frame: e = log6(T_target⁻¹ · T(q)) (local twist: position; rotation).
@@ -42,6 +46,11 @@ class FramePoseTask(Task):
         orientation_cost: weight multiplier on the 3 rotation rows (0 disables them).
         gain: convergence rate (1/s).
         weight: task weight in the QP cost.
+        max_speed: bound on the asked convergence speed of the position rows (m/s; None: none).
+        max_angular_speed: bound on that of the rotation rows (rad/s; None: none). A target the
+            frame cannot follow (a joint at its limit, a hand blocked) then no longer asks for
+            ever faster motion (``gain`` × a growing error), which would throw the rest of the
+            body (waist, legs) into the gap at metres per second.
     """
 
     def __init__(
@@ -52,6 +61,8 @@ class FramePoseTask(Task):
         orientation_cost: float = 1.0,
         gain: float = 20.0,
         weight: float = 1.0,
+        max_speed: float | None = None,
+        max_angular_speed: float | None = None,
     ) -> None:
         self.frame = frame
         self.target = target
@@ -59,6 +70,16 @@ class FramePoseTask(Task):
         self.orientation_cost = orientation_cost
         self.gain = gain
         self.weight = weight
+        self.max_speed = max_speed
+        self.max_angular_speed = max_angular_speed
+
+    def rate(self, robot: KinematicModel) -> np.ndarray:
+        r = self.gain * self.error(robot)
+        for rows, bound in ((slice(0, 3), self.max_speed), (slice(3, 6), self.max_angular_speed)):
+            n = float(np.linalg.norm(r[rows]))
+            if bound is not None and n > bound:
+                r[rows] *= bound / n
+        return r
 
     def _relative(self, robot: KinematicModel) -> pin.SE3:
         return self.target.actInv(robot.placement(self.frame))
@@ -119,6 +140,41 @@ class FramePositionAxisTask(Task):
 
     def cost_rows(self) -> np.ndarray:
         return np.array([1.0] * 3 + [self.axis_cost] * 3)
+
+
+class UprightTask(Task):
+    """Keep one body axis of a frame along a world direction (e.g. the torso's z up): e = R(q) a − d.
+
+    Only the tilt is held: rotation about ``direction`` (a torso's yaw) stays free.
+
+    Args:
+        frame: frame name.
+        axis: body axis in frame coordinates (unit).
+        direction: desired world direction (unit).
+        gain: convergence rate (1/s).
+        weight: task weight.
+    """
+
+    def __init__(
+        self,
+        frame: str,
+        axis: np.ndarray = (0.0, 0.0, 1.0),
+        direction: np.ndarray = (0.0, 0.0, 1.0),
+        gain: float = 5.0,
+        weight: float = 1.0,
+    ) -> None:
+        self.frame = frame
+        self.axis = _unit(axis)
+        self.direction = _unit(direction)
+        self.gain = gain
+        self.weight = weight
+
+    def error(self, robot: KinematicModel) -> np.ndarray:
+        return robot.placement(self.frame).rotation @ self.axis - self.direction
+
+    def jacobian(self, robot: KinematicModel) -> np.ndarray:
+        a = robot.placement(self.frame).rotation @ self.axis
+        return -pin.skew(a) @ robot.frame_jacobian(self.frame)[3:]
 
 
 class GazeTask(Task):
