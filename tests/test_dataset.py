@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import math
 from collections import Counter
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -228,3 +228,21 @@ def test_push_clip_audit_is_json(iit_v2c_dev: Path) -> None:
     assert result.ok, result.audit
     assert json.loads(json.dumps(result.audit)) == result.audit
     assert result.audit["values"]["pushed"] >= 0.06
+
+
+def test_config_from_settings_round_trips_and_knows_the_old_camera() -> None:
+    """A corpus's settings.json (also kept in a trained model's config) gives back its config;
+    settings written before the camera knobs existed get that camera (52°, upper body)."""
+    from v2c_translator.dataset.generate import config_from_settings
+
+    for name, config in PRESETS.items():
+        settings = json.loads(json.dumps({"format": "sim-v2c/1", "seed": 3, "config": asdict(config)}))
+        assert config_from_settings(settings) == config, name
+    old = {"format": "sim-v2c/1", "seed": 0, "config": asdict(PRESETS["standard"])}
+    del old["config"]["camera_fov_deg"], old["config"]["camera_look_at"]
+    legacy = config_from_settings(old)
+    assert (legacy.camera_fov_deg, legacy.camera_look_at) == (52.0, (0.0, 0.14, 1.1))
+    with pytest.raises(ValueError, match="unknown generator settings"):
+        config_from_settings({"format": "sim-v2c/1", "config": {"zoom": 2}})
+    with pytest.raises(ValueError, match="not SIM-V2C"):
+        config_from_settings({"config": {}})

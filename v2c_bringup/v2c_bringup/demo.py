@@ -171,7 +171,9 @@ def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         "--model", type=Path, default=None, help="translator model folder (default: $V2C_MODEL or models/translator)"
     )
     p.add_argument(
-        "--preset", default="standard", help="SIM-V2C difficulty preset of the demonstration (default standard)"
+        "--preset",
+        default=None,
+        help="SIM-V2C difficulty preset of the demonstration (default: the settings of the corpus the model was trained on, else standard)",
     )
     p.add_argument("--video", default="v2c_demo.mp4", help="video file name in --out (.mp4 or .gif)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS domain (default: derived from the pid)")
@@ -438,7 +440,7 @@ def print_report(demo: Demonstration, record: LoopRecord) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     """Run the demo; see the module docstring for the exit status."""
     args = _parse_args(argv)
-    from v2c_bringup.tasks import executor_scene_seed, render_demonstration, task_commands
+    from v2c_bringup.tasks import executor_scene_seed, model_corpus_config, render_demonstration, task_commands
     from v2c_translator.translate_cli import default_model_dir
 
     t0 = time.monotonic()
@@ -464,7 +466,12 @@ def main(argv: list[str] | None = None) -> int:
         print("  NOTE: this model is UNTRAINED (random weights): its commands are meaningless, not translations")
 
     t = time.monotonic()
-    demo = render_demonstration(commands, args.seed, out / "demonstration", args.preset)
+    look = args.preset or model_corpus_config(model_dir) or "standard"
+    if not args.preset:
+        print(
+            f"  demonstration rendered {'like the model training corpus' if look != 'standard' else 'with the standard preset'}"
+        )
+    demo = render_demonstration(commands, args.seed, out / "demonstration", look)
     print(f"  rendered the human demonstration: {len(demo.clips)} clips, {demo.video} ({time.monotonic() - t:.1f} s)")
     for c in demo.given_up:
         print(f"  NOTE: the demonstrator could not show {c!r}; the generator replaced it")

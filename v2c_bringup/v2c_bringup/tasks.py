@@ -10,8 +10,13 @@ every object the commands act on.
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from v2c_translator.dataset.generate import GeneratorConfig
 
 TASKS: dict[str, tuple[str, ...]] = {
     "pour-milk": ("righthand take milk box", "righthand pour milk to cup", "righthand place milk box"),
@@ -141,9 +146,25 @@ def executor_scene_seed(commands: tuple[str, ...], seed: int, num_objects: int, 
     raise TaskError(f"no executor scene with {needs} among seeds {seed}..{seed + tries - 1} ({num_objects} objects)")
 
 
-def render_demonstration(commands: tuple[str, ...], seed: int, out: Path, preset: str = "standard") -> Demonstration:
+def model_corpus_config(model_dir: Path) -> GeneratorConfig | None:
+    """The generator settings of the SIM-V2C corpus a translator model was trained on (kept in
+    its ``config.json``), or None (another dataset, or an untrained model): demonstrations rendered
+    with them look like the clips the model learnt from."""
+    from v2c_translator.dataset.generate import config_from_settings
+
+    try:
+        settings = json.loads((model_dir / "config.json").read_text())["dataset"]["settings"]
+        return config_from_settings(settings)
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
+
+
+def render_demonstration(
+    commands: tuple[str, ...], seed: int, out: Path, preset: str | GeneratorConfig = "standard"
+) -> Demonstration:
     """Render the human demonstrator performing ``commands`` in one SIM-V2C scene (seed ``seed``),
-    one clip per command, into ``out`` in the IIT-V2C layout (split :data:`SPLIT`).
+    one clip per command, into ``out`` in the IIT-V2C layout (split :data:`SPLIT`), with the
+    generator settings ``preset`` (a preset name or a config, e.g. :func:`model_corpus_config`).
 
     A command the demonstrator fails to show ``max_attempts`` times is replaced by the generator
     with another one its scene can show; :attr:`Demonstration.given_up` lists those.
@@ -151,7 +172,7 @@ def render_demonstration(commands: tuple[str, ...], seed: int, out: Path, preset
     from v2c_common.language import parse
     from v2c_translator.dataset.generate import PRESETS, VideoPlan, render_video, write_index
 
-    config = PRESETS[preset]
+    config = PRESETS[preset] if isinstance(preset, str) else preset
     verb = parse(commands[0]).verb
     video_id = f"D{seed:05d}_cam01_D{seed:05d}_{verb}"
     plan = VideoPlan(0, video_id, seed, SPLIT, tuple(commands))

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from v2c_bringup.tasks import TaskError, check_commands, executor_needs, render_demonstration
+from v2c_bringup.tasks import TaskError, check_commands, executor_needs, model_corpus_config, render_demonstration
 
 SEED_OFFSET = 7_000_000
 """Demonstration scene seeds are ``SEED_OFFSET + --seed + episode``: not among SIM-V2C's (hashed) video seeds."""
@@ -279,6 +279,7 @@ def main(argv: list[str] | None = None) -> int:
     translator = Translator.load(model_dir)
     if not translator.config.get("trained", True):
         print(f"NOTE: {model_dir} is an UNTRAINED model: its commands are meaningless", file=sys.stderr)
+    look = model_corpus_config(model_dir) or "standard"  # demonstrations like the model's training clips
     episodes: list[Episode] = []
     tiles: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]] = []
     kinds = ["single"] * args.episodes + ["multi"] * n_multi
@@ -287,7 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         seed = SEED_OFFSET + args.seed + k
         truth = draw_task(np.random.default_rng(seed), kind == "multi")
-        demo = render_demonstration(tuple(truth), seed, work / f"episode_{k}")
+        demo = render_demonstration(tuple(truth), seed, work / f"episode_{k}", look)
         truth = list(demo.commands)  # the generator may have replaced a command it could not show
         ep = Episode(kind, seed, seed, truth)
         clips = [read_clip_frames(demo.video, c.start, c.end) for c in demo.clips]

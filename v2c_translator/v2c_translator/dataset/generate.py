@@ -31,7 +31,7 @@ import math
 import os
 from collections import Counter
 from collections.abc import Callable, Iterator
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
 import cv2
@@ -186,6 +186,25 @@ PRESETS: dict[str, GeneratorConfig] = {
 """Difficulty presets: ``standard`` has the knobs of the issue (±15° yaw, ±10° pitch, ±20 % distance,
 2–6 distractors, ±30 % body proportions and speed; see :class:`GeneratorConfig` for how the
 proportions are spread); ``hard`` goes further on every knob."""
+
+_BEFORE_CAMERA_KNOBS = {"camera_fov_deg": 52.0, "camera_look_at": (0.0, 0.14, 1.1)}
+"""The camera of corpora whose settings predate the ``camera_fov_deg`` / ``camera_look_at`` knobs."""
+
+
+def config_from_settings(settings: dict) -> GeneratorConfig:
+    """The :class:`GeneratorConfig` a corpus was generated with, from its ``settings.json``
+    contents (as written by :func:`generate_corpus`, also kept in a trained model's config).
+
+    Raises:
+        ValueError: not SIM-V2C settings, or keys no config field has.
+    """
+    if settings.get("format") != "sim-v2c/1" or not isinstance(settings.get("config"), dict):
+        raise ValueError("not SIM-V2C generator settings (format sim-v2c/1 with a config)")
+    values = _BEFORE_CAMERA_KNOBS | settings["config"]
+    known = {f.name for f in fields(GeneratorConfig)}
+    if set(values) - known:
+        raise ValueError(f"unknown generator settings {sorted(set(values) - known)}")
+    return GeneratorConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
 # ---------------------------------------------------------------------------------------------
