@@ -11,7 +11,14 @@ from v2c_executor.robots import default_spec
 from v2c_executor.wbc.controller import WbcConfig, WholeBodyController
 from v2c_executor.wbc.limits import SelfCollisionLimit, SupportPolygonLimit, convex_hull
 from v2c_executor.wbc.model import KinematicModel
-from v2c_executor.wbc.tasks import ComTask, FramePoseTask, FramePositionAxisTask, GazeTask, PostureTask
+from v2c_executor.wbc.tasks import (
+    ComTask,
+    FramePoseTask,
+    FramePositionAxisTask,
+    GazeTask,
+    PostureTask,
+    UprightTask,
+)
 
 
 @pytest.fixture(scope="module")
@@ -55,6 +62,7 @@ def _tasks(robot: KinematicModel, rng: np.random.Generator) -> list:
         GazeTask(spec.camera_frame, rng.normal(0, 0.3, 3) + np.array([1.0, 0, 0.8])),
         PostureTask(random_config(robot, rng)),
         ComTask(rng.normal(0, 0.1, 2)),
+        UprightTask(spec.torso_frame, np.array([0.3, -0.5, 0.8]), np.array([0.2, 0.1, 1.0])),  # draws no rng
     ]
 
 
@@ -146,3 +154,26 @@ def test_soles_and_com_hold_while_reaching_far(robot: KinematicModel) -> None:
 def test_unknown_solver_is_rejected() -> None:
     with pytest.raises(ValueError, match="not installed"):
         WbcConfig(solver="no-such-solver")
+
+
+def test_bounded_task_rate_and_acceleration_limit(robot: KinematicModel) -> None:
+    """A frame task's asked rate is bounded by max_speed / max_angular_speed, and with an
+    acceleration limit the velocity changes by at most a·dt per tick."""
+    spec = robot.spec
+    q = robot.neutral_standing()
+    robot.update(q)
+    far = pin.SE3(pin.exp3(np.array([0.0, 0.0, 2.0])), robot.placement(spec.grasp_frames["right"]).translation + 0.5)
+    task = FramePoseTask(spec.grasp_frames["right"], far, max_speed=0.3, max_angular_speed=1.0)
+    rate = task.rate(robot)
+    assert np.linalg.norm(rate[:3]) == pytest.approx(0.3) and np.linalg.norm(rate[3:]) == pytest.approx(1.0)
+    assert np.linalg.norm(FramePoseTask(spec.grasp_frames["right"], far).rate(robot)[:3]) > 1.0
+    config = WbcConfig(acceleration_limit=20.0, trunk_acceleration_limit=4.0, base_acceleration_limit=1.0)
+    ctrl = WholeBodyController(robot, config)
+    ctrl.set_stance(q)
+    step = ctrl.acceleration * config.dt
+    before = np.zeros(robot.nv)
+    for _ in range(50):
+        q, sol = ctrl.step(q, [FramePoseTask(spec.grasp_frames["right"], far), PostureTask(robot.neutral_standing())])
+        assert sol.ok
+        assert np.all(np.abs(sol.v - before) <= step + 1e-9)
+        before = sol.v

@@ -76,7 +76,7 @@ class ExecutorConfig:
     """
 
     control_rate: float = 500.0
-    wbc: WbcConfig = field(default_factory=lambda: WbcConfig(acceleration_limit=20.0))
+    wbc: WbcConfig = field(default_factory=lambda: WbcConfig(acceleration_limit=20.0, base_velocity_limit=0.2))
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     reach: float = 1.0
     hand_gain: float = 20.0

@@ -42,8 +42,9 @@ class WbcConfig:
         damping: Tikhonov weight λ on ‖v‖².
         position_limit_gain: share of the remaining joint range one tick may use, in (0, 1].
         joint_velocity_cap: bound on any joint speed (rad/s).
-        base_velocity_limit: bound on each base velocity component (m/s, rad/s). The pelvis of a
-            standing humanoid only sways: a QP free to shift it at metres per second (to chase a
+        base_velocity_limit: bound on each base velocity component (m/s, rad/s). The executor
+            uses 0.2: the pelvis of a standing humanoid only sways, and a QP free to shift it at
+            metres per second (to chase a
             hand target out of the arm's reach) slid 115 kg 13 cm sideways in 0.6 s, faster than
             the physical robot's hips follow, and it toppled over its sole edge.
         sole_gain: convergence rate of the fixed-sole equalities (1/s).
@@ -67,7 +68,7 @@ class WbcConfig:
     damping: float = 1e-4
     position_limit_gain: float = 0.5
     joint_velocity_cap: float = 3.0
-    base_velocity_limit: float = 0.2
+    base_velocity_limit: float = 2.0
     sole_gain: float = 50.0
     com_margin: float = 0.03
     com_gain: float = 0.5
