@@ -76,7 +76,11 @@ class ExecutorConfig:
     """
 
     control_rate: float = 500.0
-    wbc: WbcConfig = field(default_factory=lambda: WbcConfig(acceleration_limit=20.0, base_velocity_limit=0.2))
+    wbc: WbcConfig = field(
+        default_factory=lambda: WbcConfig(
+            acceleration_limit=20.0, base_velocity_limit=0.05, base_acceleration_limit=0.2
+        )
+    )
     primitives: PrimitiveConfig = field(default_factory=PrimitiveConfig)
     reach: float = 1.0
     hand_gain: float = 20.0

@@ -17,7 +17,10 @@ Two servo kinds, both running at the physics rate:
   zero target velocity makes the stiff motor accelerate and brake the joint within every
   command period: ±80 N·m at 500 Hz on a shoulder moving at 0.3 rad/s, hip, waist and
   shoulder torques at their limits on an ordinary reach, and a vibration that walked the feet
-  across the floor (2-3 cm of slip). The legs need that: they carry the whole body, and
+  across the floor (2-3 cm of slip). The position gain is low (0.1: a 10 ms correction time
+  constant; the constraint force, not the gain, holds the load, so there is no sag): at 0.3 the
+  stiff legs made the soles chatter on the floor (the robot's weight on one heel corner at a
+  time) and creep by a centimetre during a reach. The legs need that: they carry the whole body, and
   the explicit gains below come from each joint's inertia in the *free-floating* mass matrix,
   which for a leg joint is only the light limb's; standing, the joint carries the body, so an
   explicit knee or hip servo is underdamped (damping ratio ≈ 0.07) and the body sways on its
@@ -74,7 +77,7 @@ class PlantConfig:
     base_xy: tuple[float, float] = (0.0, 0.0)
     base_yaw: float = 0.0
     implicit_joints: tuple[str, ...] = tuple(H.BODY_JOINTS)
-    implicit_position_gain: float = 0.3
+    implicit_position_gain: float = 0.1
     implicit_velocity_gain: float = 1.0
     saturation_angle: float = 0.03
     omega_dt: float = 0.5
