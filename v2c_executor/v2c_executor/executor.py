@@ -54,6 +54,9 @@ class ExecutorConfig:
             the waist and legs after it at the hand gain × the gap otherwise, and that lunge
             (waist roll at 1 rad/s within 0.1 s) slid the feet and felled the robot.
         hand_max_angular_speed: the same for the hand's rotation (rad/s).
+        idle_hand_weight: weight of holding a hand the running primitive does not use at its
+            pose: low, so the waist may turn to help the working arm reach across the body (a
+            hand held fixed in the world at full weight pins the torso's yaw).
         hand_orientation_cost: weight of hand orientation relative to position.
         hand_feedback_limit: largest correction of a hand target for the measured hand's gap to
             the model's (m). Off by default: the plant's implicit arm servos track within a
@@ -85,6 +88,7 @@ class ExecutorConfig:
     reach: float = 1.0
     hand_gain: float = 20.0
     hand_max_speed: float = 1.0
+    idle_hand_weight: float = 0.05
     hand_max_angular_speed: float = 6.0
     hand_orientation_cost: float = 0.5
     hand_feedback_limit: float = 0.0
@@ -357,6 +361,7 @@ class Executor:
         c = self.config
         self.robot.update(self.q_cmd)
         tasks: list[Task] = []
+        active = set(self.current[0].sides) if self.current else set(self.targets.hands)
         for s, pose in self.targets.hands.items():
             frame = self.robot.spec.grasp_frames[s]
             gap = self.robot.placement(frame).translation - self.view.hand_pose[s].translation
@@ -372,6 +377,7 @@ class Executor:
                     gain=c.hand_gain,
                     max_speed=c.hand_max_speed,
                     max_angular_speed=c.hand_max_angular_speed,
+                    weight=1.0 if s in active else c.idle_hand_weight,
                 )
             )
         if self.com_path is not None:

@@ -47,7 +47,8 @@ class PrimitiveConfig:
         grasp_synergy: synergy of a closed grasp (0 open .. 1 closed).
         pour_angle: tilt of a held container when pouring (rad).
         pour_dwell: time the container stays tilted (s).
-        pour_height: container opening above the target opening when pouring (m).
+        pour_height: clearance of the untilted container's bottom above the target's opening,
+            with the container's top centre over the opening's centre (m).
         hold_time: how long ``hold`` keeps the object steady (s).
         stir_radius: radius of stirring circles (m); stir_turns circles at stir_period (s) each.
         cut_stroke: half length of a sawing stroke (m); cut_strokes strokes.
@@ -70,7 +71,7 @@ class PrimitiveConfig:
     grasp_synergy: float = 0.9
     pour_angle: float = 1.9
     pour_dwell: float = 2.0
-    pour_height: float = 0.10
+    pour_height: float = 0.03
     hold_time: float = 2.0
     stir_radius: float = 0.025
     stir_turns: int = 3
@@ -680,15 +681,18 @@ class Pour(Primitive):
         tgt = _seen(view, self.target)
         hand = view.hand_pose[side]
         obj_now = _object_at(held, hand)
-        spout_offset = obj_now.rotation[:, 2] * _half_height(view, self.obj)
-        goal_spout = opening(tgt) + np.array([0.0, 0.0, c.pour_height])
+        half = _half_height(view, self.obj)
+        spout_offset = obj_now.rotation[:, 2] * half
+        # the container's top centre (the pivot of the tilt) over the target's opening, high
+        # enough that the untilted container's bottom clears the opening by pour_height: the
+        # tilt then only raises the container, which never dips into the target
+        goal_spout = opening(tgt) + np.array([0.0, 0.0, 2.0 * half + c.pour_height])
         toward = goal_spout[:2] - hand.translation[:2]
         toward = toward / (np.linalg.norm(toward) + 1e-9)
         # tilt axis: horizontal, perpendicular to the direction from the hand to the target
         axis = np.array([-toward[1], toward[0], 0.0])
         tilt = pin.exp3(-c.pour_angle * axis)
-        # untilted: object origin placed so that its top sits beside the target opening
-        above = goal_spout - spout_offset - np.array([toward[0], toward[1], 0.0]) * 0.06
+        above = goal_spout - spout_offset
         over = _hand_for_object_at(held, hand, above)
 
         def tilted(v: WorldView) -> dict[str, pin.SE3]:

@@ -70,6 +70,10 @@ class PlantConfig:
         omega_dt: upper bound of (explicit servo natural frequency × time step) for a joint alone.
         damping_dt: explicit Kd as a fraction of ``m_j / dt``.
         sole_friction: lateral friction coefficient of the feet.
+        arm_force_fraction: share of their effort limit the arm servos may use. Half is ample
+            for an arm holding a kilogram at full reach while it moves (< 70 N·m at a
+            shoulder), and it keeps a hand or held object that runs into the table or another
+            object from shoving the robot across the floor with the full 147 N·m.
         gravity_compensation: add the gravity torque to the explicit servos.
         gravity_period: physics steps between updates of that torque.
     """
@@ -83,6 +87,7 @@ class PlantConfig:
     omega_dt: float = 0.5
     damping_dt: float = 0.5
     sole_friction: float = 1.0
+    arm_force_fraction: float = 0.5
     gravity_compensation: bool = True
     gravity_period: int = 5
 
@@ -151,6 +156,9 @@ class RobotPlant:
         self.lower = np.array([H.JOINTS[n].lower for n in self.joint_names])
         self.upper = np.array([H.JOINTS[n].upper for n in self.joint_names])
         self.effort_limit = np.array([H.JOINTS[n].effort for n in self.joint_names])
+        arm = {j for g in ("left_arm", "right_arm") for j in H.JOINT_GROUPS[g]}
+        scale = np.array([config.arm_force_fraction if n in arm else 1.0 for n in self.joint_names])
+        self._implicit_force = (self.effort_limit * scale)[self._implicit]
         # free joints: no default velocity motors, the PD loop applies torques
         pb.setJointMotorControlArray(
             self.body, self._index, pb.VELOCITY_CONTROL, forces=[0.0] * len(self._index), physicsClientId=c
@@ -271,7 +279,7 @@ class RobotPlant:
             pb.POSITION_CONTROL,
             targetPositions=reference[imp],
             targetVelocities=velocity[imp],
-            forces=self.effort_limit[imp],
+            forces=self._implicit_force,
             positionGains=[self.config.implicit_position_gain] * len(self._implicit_index),
             velocityGains=[self.config.implicit_velocity_gain] * len(self._implicit_index),
             physicsClientId=c,
