@@ -314,6 +314,8 @@ class Executor:
         view.hand_pose = {s: self.robot.placement(f).copy() for s, f in self.robot.spec.grasp_frames.items()}
         view.synergy = dict(self.synergy)
         view.grasped = {s: self.plant.grasped(s) for s in self.robot.spec.grasp_frames}
+        force = getattr(self.plant, "hand_force", None)
+        view.hand_force = {s: force(s) for s in self.robot.spec.grasp_frames} if force else {}
         prim = self.current[0]
         prim.step(view, self.targets)
         done_steps = self.n_steps - len(self.current)

@@ -53,6 +53,9 @@ class PrimitiveConfig:
         stir_radius: radius of stirring circles (m); stir_turns circles at stir_period (s) each.
         cut_stroke: half length of a sawing stroke (m); cut_strokes strokes.
         push_distance: how far ``push`` moves the object (m).
+        collision_force: contact force on a hand (from anything but the object it holds) that
+            stops a via move (a path through free space: above, pre-grasp, lift, over a target,
+            withdraw) as a collision (N): pressing on with the arm's effort tipped the robot.
     """
 
     speed: float = 0.25
@@ -79,6 +82,7 @@ class PrimitiveConfig:
     cut_stroke: float = 0.04
     cut_strokes: int = 3
     push_distance: float = 0.08
+    collision_force: float = 40.0
 
 
 @dataclass
@@ -103,6 +107,8 @@ class WorldView:
         held: side → held object (absent when the hand is empty).
         synergy: side → current hand synergy command.
         grasped: side → whether the hand senses an object between its fingers.
+        hand_force: side → contact force on the hand from anything but what it holds (N; empty
+            when the plant cannot sense it).
     """
 
     time: float
@@ -112,6 +118,7 @@ class WorldView:
     held: dict[str, Held] = field(default_factory=dict)
     synergy: dict[str, float] = field(default_factory=dict)
     grasped: dict[str, bool] = field(default_factory=dict)
+    hand_force: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -166,16 +173,25 @@ class Phase:
 
 class Move(Phase):
     """Move hands from where they are to goal poses along minimum-jerk paths, then wait (up to
-    ``settle``) until they are within tolerance; fail with the remaining distance otherwise."""
+    ``settle``) until they are within tolerance; fail with the remaining distance otherwise.
+    A guarded move (by default a via move, through free space) fails as a collision as soon as
+    a moving hand feels more than ``collision_force``."""
 
     def __init__(
-        self, label: str, goal: Goal, config: PrimitiveConfig, duration: float | None = None, via: bool = False
+        self,
+        label: str,
+        goal: Goal,
+        config: PrimitiveConfig,
+        duration: float | None = None,
+        via: bool = False,
+        guard: bool | None = None,
     ) -> None:
         self.label = label
         self.goal = goal
         self.config = config
         self.fixed_duration = duration
         self.tolerance = config.via_tolerance if via else config.position_tolerance
+        self.guard = via if guard is None else guard
 
     def begin(self, view: WorldView, targets: Targets) -> None:
         super().begin(view, targets)
@@ -186,6 +202,13 @@ class Move(Phase):
 
     def update(self, view: WorldView, targets: Targets) -> bool:
         t = view.time - self.t0
+        if self.guard:
+            hit = {s: f for s, f in view.hand_force.items() if s in self.ends and f > self.config.collision_force}
+            if hit:
+                side, f = max(hit.items(), key=lambda kv: kv[1])
+                raise PrimitiveFailed(
+                    f"collision: the {side} hand ran into something ({f:.0f} N) on its {self.label} move"
+                )
         s = min_jerk(t / self.duration)
         for side, end in self.ends.items():
             targets.hands[side] = interpolate(self.starts[side], end, s)
@@ -803,7 +826,9 @@ class Push(Primitive):
         return [
             Hand("open", {side: 0.0}, c.hand_time),
             Move("behind", lambda v: {side: start}, c, via=True),
-            Move("push", lambda v: {side: end}, c, duration=max(c.min_move, c.push_distance / 0.1), via=True),
+            Move(
+                "push", lambda v: {side: end}, c, duration=max(c.min_move, c.push_distance / 0.1), via=True, guard=False
+            ),
             Move("back", lambda v: {side: start}, c, via=True),
         ]
 

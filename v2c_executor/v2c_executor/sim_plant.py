@@ -76,3 +76,7 @@ class SimPlant:
 
     def grasped(self, side: str) -> bool:
         return self.grasps.held(side) is not None
+
+    def hand_force(self, side: str) -> float:
+        """Contact force (N) on the hand from anything but the object it holds."""
+        return self.grasps.external_force(side)

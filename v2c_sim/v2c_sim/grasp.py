@@ -95,6 +95,19 @@ class Grasps:
                     bodies.add(cp[2])
         return sorted(bodies)
 
+    def external_force(self, side: str) -> float:
+        """Total normal force (N) on one hand (palm, phalanges, wrist) from bodies other than the
+        robot and the object the hand holds: what the hand bumps into."""
+        held = self.held(side)
+        total = 0.0
+        for name in (*sum(hand_links(side), ()), f"{side}_wrist_link"):
+            for cp in pb.getContactPoints(
+                self.plant.body, linkIndexA=self.plant.link_index(name), physicsClientId=self._client
+            ):
+                if cp[2] not in (self.plant.body, held):
+                    total += float(cp[9])
+        return total
+
     def opposing_contact(self, side: str, body: int) -> bool:
         """True when the hand presses on ``body`` (normal force > 0) on its palm side (palm or
         thumb) and on its finger side with normals at most ``opposed_cos`` apart (dot product),
