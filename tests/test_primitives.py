@@ -202,3 +202,58 @@ def test_a_command_refused_when_it_starts_drops_the_rest(robot: KinematicModel) 
     assert [h.state for h in ex.history] == ["refused"] and "dropped" in ex.history[0].reason, ex.history
     assert not ex.busy
     np.testing.assert_array_equal(plant.configuration(), q)
+
+
+def _round(name: str, xy: tuple[float, float], radius: float, height: float, parts: list[PartFrame], iid: int):
+    centre = np.array([xy[0], xy[1], TABLE_TOP + height / 2])
+    return DetectedObject(
+        iid, name, "cylinder", centre, np.eye(3), np.array([2 * radius, 2 * radius, height]), 1.0, 900, tuple(parts)
+    )
+
+
+def test_round_grasp_sits_on_the_surface_and_a_cup_is_taken_by_its_body_away_from_the_handle() -> None:
+    from v2c_executor.primitives import NATURAL_APPROACH, grasp_pose
+
+    # an orange: the palm one radius from the centre, along the hand's natural approach
+    orange = _round("orange", (0.5, 0.0), 0.037, 0.074, [], 2)
+    g = grasp_pose(orange, "right")
+    np.testing.assert_allclose(g.rotation[:, 2], NATURAL_APPROACH["right"], atol=1e-9)
+    assert np.linalg.norm(g.translation - orange.position) == pytest.approx(0.037, abs=1e-6)
+    # a cup whose handle points at the right hand's palm side: the approach turns away from it,
+    # and the hand closes on the body (its centre), not on the handle
+    centre = np.array([0.5, 0.0, TABLE_TOP + 0.05])
+    handle_at = centre - 0.06 * NATURAL_APPROACH["right"]
+    handle = PartFrame("grasp", handle_at, np.eye(3), np.array([0.02, 0.01, 0.05]), 200)
+    contain = PartFrame("contain", centre + np.array([0.0, 0.0, 0.05]), np.eye(3), np.array([0.08, 0.08, 0.1]), 400)
+    cup = DetectedObject(
+        3, "cup", "cylinder", centre, np.eye(3), np.array([0.116, 0.08, 0.1]), 1.0, 900, (handle, contain)
+    )
+    g = grasp_pose(cup, "right")
+    away = (handle_at - centre)[:2] / np.linalg.norm((handle_at - centre)[:2])
+    assert float(g.rotation[:2, 2] @ away) > float(NATURAL_APPROACH["right"][:2] @ away) + 0.3  # turned 50°
+    assert np.linalg.norm((g.translation - centre)[:2]) == pytest.approx(0.04, abs=1e-6)  # body radius
+
+
+def test_side_grasp_turns_away_from_a_neighbour_in_the_hands_way() -> None:
+    from v2c_executor.primitives import NATURAL_APPROACH, best_grasp, hand_clearance
+
+    orange = _round("orange", (0.5, 0.0), 0.037, 0.074, [], 2)
+    preferred = best_grasp(orange, "right", {"orange": orange}, TABLE_TOP + 0.05)
+    np.testing.assert_allclose(preferred.rotation[:, 2], NATURAL_APPROACH["right"], atol=1e-9)
+    # a box where the preferred approach's fingers would be
+    fingers = preferred.translation + 0.09 * preferred.rotation[:, 0]
+    box = DetectedObject(
+        4,
+        "milk box",
+        "box",
+        np.array([fingers[0], fingers[1], TABLE_TOP + 0.1]),
+        np.eye(3),
+        np.array([0.07, 0.07, 0.2]),
+        1.0,
+        900,
+    )
+    objects = {"orange": orange, "milk box": box}
+    assert hand_clearance(preferred, [box]) < 0.0
+    chosen = best_grasp(orange, "right", objects, TABLE_TOP + 0.05)
+    assert hand_clearance(chosen, [box]) > hand_clearance(preferred, [box])
+    assert np.linalg.norm(chosen.translation[:2] - orange.position[:2]) == pytest.approx(0.037, abs=1e-6)

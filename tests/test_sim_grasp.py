@@ -86,8 +86,10 @@ def test_closed_hand_attaches_and_the_object_follows_the_lifted_hand(touching: S
     assert all(abs(np.linalg.norm(c.normal) - 1.0) < 1e-6 for c in contacts)
     assert s.grasps.opposing_contact("right", s.obj)
     assert s.grasps.touching("right") == [s.obj]
+    assert s.grasps.external_force("right") > 1.0  # pressing on an object it does not hold
     assert s.grasps.attach("right", s.obj) == (True, "")
     assert s.grasps.held("right") == s.obj
+    assert s.grasps.external_force("right") < 1.0  # the held object does not count
     ok, reason = s.grasps.attach("right", s.obj)
     assert not ok and "already holds" in reason
     # take the support away: the object stays in the hand

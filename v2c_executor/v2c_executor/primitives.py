@@ -634,7 +634,10 @@ class Release(Primitive):
         back = {s: -c.pregrasp * view.hand_pose[s].rotation[:, 2] for s in self.sides}
         return [
             Hand("open", {s: 0.0 for s in self.sides}, c.hand_time),
-            Move("withdraw", lambda v: {s: offset(v.hand_pose[s], back[s]) for s in self.sides}, c, via=True),
+            # unguarded: the opening fingers may still brush the object just let go
+            Move(
+                "withdraw", lambda v: {s: offset(v.hand_pose[s], back[s]) for s in self.sides}, c, via=True, guard=False
+            ),
         ]
 
     def on_phase_done(self, label: str, view: WorldView) -> None:
