@@ -12,7 +12,16 @@ import torch
 
 from v2c_common.annotations import Annotation, write_annotations
 from v2c_translator.dataset.loader import IMAGENET_MEAN_RGB
-from v2c_translator.features import EXTRACTORS, FEATURE_DIM, FeatureExtractor, cache_dir, cache_split, main
+from v2c_translator.features import (
+    EXTRACTORS,
+    FEATURE_DIM,
+    FeatureExtractor,
+    cache_dir,
+    cache_split,
+    cache_splits,
+    extractors,
+    main,
+)
 
 # ImageNet-1k class indices (the standard 0-based order of the ILSVRC-2012 synsets; no installed
 # package ships the class names, so the expected classes are written as index sets):
@@ -141,7 +150,7 @@ def test_cache_split_writes_then_reuses_the_cache(tmp_path, monkeypatch, lite0: 
     assert sorted(p.name for p in folder.iterdir()) == sorted(f"{r.clip_id}.npz" for r in recs)
 
     calls = []
-    monkeypatch.setattr(lite0, "clip_features", lambda *a: calls.append(1) or pytest.fail("cache not used"))
+    monkeypatch.setattr(lite0, "maps", lambda *a: calls.append(1) or pytest.fail("cache not used"))
     again = cache_split(tmp_path / "ds", "train", lite0, n_frames=8, progress=False)
     assert not calls and np.array_equal(again.features, fs.features) and np.array_equal(again.masks, fs.masks)
     monkeypatch.undo()
@@ -157,6 +166,31 @@ def test_cache_split_writes_then_reuses_the_cache(tmp_path, monkeypatch, lite0: 
     os.utime(frame, ns=(frame.stat().st_atime_ns, frame.stat().st_mtime_ns + 10**9))  # coarse-mtime file systems
     changed = cache_split(tmp_path / "ds", "train", lite0, n_frames=8, progress=False)
     assert not np.allclose(changed.features[0], fs.features[0]) and np.array_equal(changed.features[1], fs.features[1])
+
+
+def test_extractors_of_one_backbone_share_one_forward_pass(tmp_path, monkeypatch, lite0: FeatureExtractor) -> None:
+    monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
+    make_frames_dataset(tmp_path / "ds")
+    grid_alone = FeatureExtractor("efficientnet-lite0-grid3")
+    alone = [cache_split(tmp_path / "ds", "train", e, n_frames=8, progress=False) for e in (grid_alone, lite0)]
+    exts = extractors(["efficientnet-lite0-grid3", "efficientnet-lite0", "efficientnet-lite0-grid3"])
+    assert [e.name for e in exts] == ["efficientnet-lite0-grid3", "efficientnet-lite0"]
+    assert exts[0].net is exts[1].net and exts[0].shares_maps_with(exts[1])
+    for e in exts:
+        assert e.padding_feature.shape == (e.dim,)  # computed once per extractor, before counting
+    passes = []
+    forward = exts[0].maps
+    monkeypatch.setattr(exts[0], "maps", lambda f: passes.append(len(f)) or forward(f))
+    monkeypatch.setattr(exts[1], "maps", lambda f: pytest.fail("second forward pass"))
+    grid, glob = cache_splits(tmp_path / "ds", "train", exts, n_frames=8, force=True, progress=False)
+    assert passes == [5, 5, 5]  # real frames only, once per clip for both extractors
+    assert grid.features.shape == (3, 8, 9 * FEATURE_DIM) and glob.features.shape == (3, 8, FEATURE_DIM)
+    # the same values as each extractor on its own network (float16 cache: up to one rounding step)
+    np.testing.assert_allclose(grid.features, alone[0].features, rtol=2e-3, atol=2e-3)
+    np.testing.assert_allclose(glob.features, alone[1].features, rtol=2e-3, atol=2e-3)
+    assert np.array_equal(grid.masks, glob.masks)
+    with pytest.raises(ValueError, match="unknown extractor"):
+        extractors(["efficientnet-lite0", "vgg16"])
 
 
 def test_v2c_features_cli(tmp_path, monkeypatch, capsys) -> None:

@@ -73,6 +73,17 @@ def default_threads() -> int:
     return int(os.environ.get("V2C_THREADS", 1))
 
 
+def extractor_spec(name: str) -> ExtractorSpec:
+    """The :class:`ExtractorSpec` called ``name``.
+
+    Raises:
+        ValueError: unknown extractor name.
+    """
+    if name not in EXTRACTORS:
+        raise ValueError(f"unknown extractor {name!r}; choose one of {', '.join(EXTRACTORS)}")
+    return EXTRACTORS[name]
+
+
 def load_backbone(name: str) -> torch.nn.Module:
     """The ImageNet-pretrained backbone of extractor ``name`` (eval mode, on CPU), from the installed weights.
 
@@ -80,11 +91,9 @@ def load_backbone(name: str) -> torch.nn.Module:
         ValueError: unknown extractor name.
         RuntimeError: the weights file is missing or does not match the architecture.
     """
-    if name not in EXTRACTORS:
-        raise ValueError(f"unknown extractor {name!r}; choose one of {', '.join(EXTRACTORS)}")
     from efficientnet_lite_pytorch import EfficientNet
 
-    spec = EXTRACTORS[name]
+    spec = extractor_spec(name)
     path = Path(getattr(importlib.import_module(spec.weights_module), spec.weights_class).get_model_file_path())
     if not path.is_file():
         raise RuntimeError(f"{name}: weights file {path} is missing (reinstall {spec.weights_module})")
@@ -138,16 +147,27 @@ class FeatureExtractor:
         name: a key of :data:`EXTRACTORS`.
         device: torch device string.
         batch_size: frames per forward pass.
+        net: an already loaded backbone of the same network to share (e.g. that of
+            ``efficientnet-lite0`` for ``efficientnet-lite0-grid3``); default: load it.
     """
 
-    def __init__(self, name: str = "efficientnet-lite0", device: str = "cpu", batch_size: int = 32):
+    def __init__(
+        self,
+        name: str = "efficientnet-lite0",
+        device: str = "cpu",
+        batch_size: int = 32,
+        net: torch.nn.Module | None = None,
+    ):
+        spec = extractor_spec(name)
+        if net is None:
+            net = load_backbone(name)
         self.name = name
-        self.net = load_backbone(name).to(device, memory_format=torch.channels_last)
+        self.net = net.to(device, memory_format=torch.channels_last)
         self.device = torch.device(device)
-        self.image_size = EXTRACTORS[name].image_size
-        self.grid = EXTRACTORS[name].grid
+        self.image_size = spec.image_size
+        self.grid = spec.grid
         self.batch_size = batch_size
-        self.dim = EXTRACTORS[name].dim
+        self.dim = spec.dim
         self._mean = torch.tensor(IMAGENET_MEAN, device=self.device).view(1, 3, 1, 1)
         self._std = torch.tensor(IMAGENET_STD, device=self.device).view(1, 3, 1, 1)
 
@@ -168,12 +188,24 @@ class FeatureExtractor:
     @torch.inference_mode()
     def __call__(self, frames: np.ndarray) -> np.ndarray:
         """``(T, H, W, 3)`` uint8 RGB frames of any size → ``(T, dim)`` float32 pooled features."""
-        _check_frames(frames)
-        out = []
-        for i in range(0, len(frames), self.batch_size):
-            out.append(self.pool(self.net.extract_features(self.preprocess(frames[i : i + self.batch_size]))))
-        return np.concatenate(out)
+        return np.concatenate([self.pool(m) for m in self.maps(frames)])
 
+    @torch.inference_mode()
+    def maps(self, frames: np.ndarray) -> list[torch.Tensor]:
+        """``(T, H, W, 3)`` uint8 RGB → the last convolution's maps, one ``(B, 1280, h, w)`` tensor per
+        batch of at most :attr:`batch_size` frames (what :meth:`pool` reduces)."""
+        _check_frames(frames)
+        return [
+            self.net.extract_features(self.preprocess(frames[i : i + self.batch_size]))
+            for i in range(0, len(frames), self.batch_size)
+        ]
+
+    def shares_maps_with(self, other: FeatureExtractor) -> bool:
+        """True when ``other`` runs the very same network on the same input size, so one forward
+        pass serves both (they differ at most in pooling)."""
+        return self.net is other.net and self.image_size == other.image_size
+
+    @torch.inference_mode()
     def pool(self, maps: torch.Tensor) -> np.ndarray:
         """Last-convolution maps ``(T, 1280, h, w)`` → ``(T, dim)`` float32: their mean (global), or
         their means over a ``grid``×``grid`` array of cells, channel-major then row-major."""
@@ -199,11 +231,46 @@ class FeatureExtractor:
 
         Only real frames go through the network; padded rows get :attr:`padding_feature`.
         """
-        feats = np.empty((len(frames), self.dim), dtype=np.float32)
-        feats[:] = self.padding_feature
-        if mask.any():
-            feats[mask] = self(frames[mask])
-        return feats
+        return clip_features([self], frames, mask)[0]
+
+
+def clip_features(extractors: Sequence[FeatureExtractor], frames: np.ndarray, mask: np.ndarray) -> list[np.ndarray]:
+    """Features of one sampled, mean-padded clip for several extractors: ``(n, H, W, 3)`` + ``(n,)``
+    bool → one ``(n, dim)`` float32 array per extractor.
+
+    Only real frames go through a network, and once per network: extractors that
+    :meth:`~FeatureExtractor.shares_maps_with` each other pool the same maps. Padded rows get each
+    extractor's :attr:`~FeatureExtractor.padding_feature`.
+    """
+    out = []
+    for ext in extractors:
+        feats = np.empty((len(frames), ext.dim), dtype=np.float32)
+        feats[:] = ext.padding_feature
+        out.append(feats)
+    if not mask.any():
+        return out
+    real = frames[mask]
+    done: list[tuple[FeatureExtractor, list[torch.Tensor]]] = []
+    for ext, feats in zip(extractors, out, strict=True):
+        maps = next((m for e, m in done if e.shares_maps_with(ext)), None)
+        if maps is None:
+            maps = ext.maps(real)
+            done.append((ext, maps))
+        feats[mask] = np.concatenate([ext.pool(m) for m in maps])
+    return out
+
+
+def extractors(names: Sequence[str], device: str = "cpu", batch_size: int = 32) -> list[FeatureExtractor]:
+    """One :class:`FeatureExtractor` per name (duplicates dropped), those of one backbone sharing
+    its loaded network (so :func:`clip_features` runs it once for all of them)."""
+    nets: dict[str, torch.nn.Module] = {}
+    out = []
+    for name in dict.fromkeys(names):
+        backbone = extractor_spec(name).backbone
+        ext = FeatureExtractor(name, device, batch_size, net=nets.get(backbone))
+        nets.setdefault(backbone, ext.net)
+        out.append(ext)
+    return out
 
 
 def data_root() -> Path:
@@ -268,31 +335,58 @@ def cache_split(
     Returns:
         The split's :class:`FeatureSet`, in annotation order.
     """
+    return cache_splits(dataset_root, split, [extractor], n_frames, force, progress)[0]
+
+
+def cache_splits(
+    dataset_root: str | Path,
+    split: str,
+    extractors: Sequence[FeatureExtractor],
+    n_frames: int = 30,
+    force: bool = False,
+    progress: bool = True,
+) -> list[FeatureSet]:
+    """:func:`cache_split` for several extractors at once: each clip is decoded once, and
+    extractors sharing a network (:meth:`FeatureExtractor.shares_maps_with`) run it once.
+
+    Returns:
+        One :class:`FeatureSet` per extractor, in the order given.
+    """
     from v2c_translator.dataset.loader import IITV2CDataset
 
     dataset = IITV2CDataset(dataset_root, split, n_frames=n_frames)
-    folder = cache_dir(extractor.name, dataset_root, split, n_frames)
-    folder.mkdir(parents=True, exist_ok=True)
-    feats = np.empty((len(dataset), n_frames, extractor.dim), dtype=np.float32)
+    folders = [cache_dir(e.name, dataset_root, split, n_frames) for e in extractors]
+    for folder in folders:
+        folder.mkdir(parents=True, exist_ok=True)
+    feats = [np.empty((len(dataset), n_frames, e.dim), dtype=np.float32) for e in extractors]
     masks = np.empty((len(dataset), n_frames), dtype=bool)
-    bar = tqdm(range(len(dataset)), desc=f"{extractor.name} {split}", unit="clip", disable=not progress)
-    for i in bar:
+    desc = "+".join(e.name for e in extractors) + f" {split}"
+    for i in tqdm(range(len(dataset)), desc=desc, unit="clip", disable=not progress):
         a = dataset.annotations[i]
         key = _source_key(dataset, i)
-        path = folder / f"{a.clip_id}.npz"
-        if not force and path.is_file():
-            with np.load(path) as z:
-                if str(z["key"]) == key:
-                    feats[i], masks[i] = z["features"], z["mask"]
-                    continue
+        todo = []
+        for k, folder in enumerate(folders):
+            path = folder / f"{a.clip_id}.npz"
+            if not force and path.is_file():
+                with np.load(path) as z:
+                    if str(z["key"]) == key:
+                        feats[k][i], masks[i] = z["features"], z["mask"]
+                        continue
+            todo.append(k)
+        if not todo:
+            continue
         sample = dataset[i]
-        feats[i], masks[i] = extractor.clip_features(sample.frames, sample.mask), sample.mask
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, features=feats[i].astype(np.float16), mask=masks[i], key=np.array(key))
-        tmp.replace(path)
-        # what is cached is float16: use the same values now as on a later cache hit
-        feats[i] = feats[i].astype(np.float16)
-    return FeatureSet([a.clip_id for a in dataset.annotations], [a.command for a in dataset.annotations], feats, masks)
+        masks[i] = sample.mask
+        computed = clip_features([extractors[k] for k in todo], sample.frames, sample.mask)
+        for k, f in zip(todo, computed, strict=True):
+            path = folders[k] / f"{a.clip_id}.npz"
+            tmp = path.with_suffix(".tmp.npz")
+            np.savez(tmp, features=f.astype(np.float16), mask=sample.mask, key=np.array(key))
+            tmp.replace(path)
+            # what is cached is float16: use the same values now as on a later cache hit
+            feats[k][i] = f.astype(np.float16)
+    ids, commands = [a.clip_id for a in dataset.annotations], [a.command for a in dataset.annotations]
+    return [FeatureSet(ids, commands, f, masks) for f in feats]
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -315,11 +409,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     torch.set_num_threads(args.threads)
     try:
-        for name in args.extractor or ["efficientnet-lite0"]:
-            ext = FeatureExtractor(name, batch_size=args.batch_size)
-            for split in splits:
-                fs = cache_split(args.root, split, ext, n_frames=args.n_frames, force=args.force)
-                print(f"{name} {split}: {len(fs.clip_ids)} clips -> {cache_dir(name, args.root, split, args.n_frames)}")
+        exts = extractors(args.extractor or ["efficientnet-lite0"], batch_size=args.batch_size)
+        for split in splits:
+            sets = cache_splits(args.root, split, exts, n_frames=args.n_frames, force=args.force)
+            for ext, fs in zip(exts, sets, strict=True):
+                folder = cache_dir(ext.name, args.root, split, args.n_frames)
+                print(f"{ext.name} {split}: {len(fs.clip_ids)} clips -> {folder}")
     except (OSError, ValueError) as e:
         print(f"v2c-features: {e}", file=sys.stderr)
         return 1
