@@ -257,3 +257,21 @@ def test_side_grasp_turns_away_from_a_neighbour_in_the_hands_way() -> None:
     chosen = best_grasp(orange, "right", objects, TABLE_TOP + 0.05)
     assert hand_clearance(chosen, [box]) > hand_clearance(preferred, [box])
     assert np.linalg.norm(chosen.translation[:2] - orange.position[:2]) == pytest.approx(0.037, abs=1e-6)
+
+
+def test_a_held_object_that_perception_lost_is_still_the_one_used(robot: KinematicModel) -> None:
+    """The object in a hand may leave /v2c/objects (held in front of the body, out of the head
+    camera's view): the next command on it grounds to the held object (no reach check, no lookup
+    of its perceived pose) instead of failing."""
+    plant = KinematicPlant(robot, kitchen())
+    ex = Executor(robot, plant, CONFIG)
+    ex.set_objects(kitchen())
+    ex.submit("righthand take milk box")
+    while ex.busy and plant.time < 30:
+        ex.tick()
+    assert ex.view.held["right"].name == "milk box"
+    ex.set_objects([o for o in kitchen() if o.name != "milk box"])
+    assert ex.submit("righthand pour milk to cup").state == "idle"
+    while ex.busy and plant.time < 60:
+        ex.tick()
+    assert [h.result for h in ex.history] == ["ok", "ok"], [(h.command, h.reason) for h in ex.history]

@@ -219,8 +219,9 @@ class Executor:
         obj = self._seen(plan.objects, plan.command.object_name, plan.sides)
         target_words = plan.command.target_name or "container"
         target = self._seen(plan.targets, target_words, plan.sides) if plan.targets else None
+        held = {h.name for h in self.view.held.values()}
         for name in (obj, target):
-            if name is None or name == "table":
+            if name is None or name == "table" or name in held:  # what a hand holds is within reach
                 continue
             for side in plan.sides:
                 dist = float(np.linalg.norm(np.asarray(self.objects[name].position) - self._shoulder(side)))
