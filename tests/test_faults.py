@@ -115,13 +115,29 @@ def test_executor_killed_while_running_comes_back_standing_with_an_empty_queue(s
     names = sorted(o.name for o in seen() if o.name != "table")
     pub = probe.node.create_publisher(String, topics.COMMAND, topics.RELIABLE_QOS)
     assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 30)
-    for text in (f"righthand reach {names[0]}", f"lefthand reach {names[-1]}"):
-        pub.publish(String(data=text))
+    trace = lambda: [(v["state"], v["queued"], v.get("command"), v.get("reason")) for v in map(status_values, statuses)]  # noqa: E731
+
+    def answered(text: str) -> str:
+        """The executor's first answer to ``text``: running, idle (queued) or refused."""
+        for v in map(status_values, statuses):
+            if v.get("command") == text and v["state"] in ("running", "idle", "refused"):
+                return v["state"]
+        return ""
+
+    # vision and the executor's perception can differ by an object for a frame: the first command
+    # is one the executor accepts, the second is queued behind it
+    for name in names:
+        first = f"righthand reach {name}"
+        pub.publish(String(data=first))
+        assert probe.spin_until(lambda: answered(first) != "", 30), trace()  # noqa: B023
+        if answered(first) != "refused":
+            break
+    pub.publish(String(data=f"lefthand reach {names[-1] if names[-1] != name else names[0]}"))
 
     def running_with_queue() -> bool:
-        return any(v["state"] == "running" and v["queued"] == "1" for v in map(status_values, statuses))
+        return any(v["state"] == "running" and int(v["queued"]) >= 1 for v in map(status_values, statuses))
 
-    assert probe.spin_until(running_with_queue, 60), [status_values(s) for s in statuses[-6:]]
+    assert probe.spin_until(running_with_queue, 60), trace()
     assert probe.spin_until(lambda: np.max(np.abs(np.array(joints[-1].position) - standing)) > 0.01, 30)
     executor.kill()
     statuses.clear()
