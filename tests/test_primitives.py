@@ -49,11 +49,14 @@ def kitchen() -> list[DetectedObject]:
         detected("milk box", (0.50, -0.22), (0.07, 0.07, 0.2), 2, "grasp contain"),
         detected("cup", (0.48, 0.02), (0.08, 0.08, 0.095), 3, "grasp contain"),
         detected("plate", (0.55, -0.40), (0.2, 0.2, 0.022), 4, "support"),
-        detected("spoon", (0.45, -0.05), (0.03, 0.03, 0.12), 5, "grasp"),
+        detected("spoon", (0.56, -0.03), (0.03, 0.03, 0.12), 5, "grasp"),
         detected("bowl", (0.55, 0.22), (0.15, 0.15, 0.065), 6, "grasp contain"),
-        detected("orange", (0.45, 0.35), (0.074, 0.074, 0.076), 7, "grasp"),
-        detected("tray", (0.58, 0.0), (0.26, 0.36, 0.04), 8, "grasp"),
+        detected("orange", (0.40, 0.44), (0.074, 0.074, 0.076), 7, "grasp"),
     ]
+
+
+TRAY = detected("tray", (0.58, 0.0), (0.26, 0.36, 0.04), 8, "grasp")
+"""A tray, on a table of its own: it would stand under the cup and spoon of :func:`kitchen`."""
 
 
 @pytest.fixture(scope="module")
@@ -113,7 +116,7 @@ def test_take_reaches_grasps_and_lifts(robot: KinematicModel) -> None:
     ],
 )
 def test_commands_run_to_done(robot: KinematicModel, commands: list[str]) -> None:
-    ex, plant = run(robot, commands)
+    ex, plant = run(robot, commands, [TRAY] if "tray" in commands[0] else None)
     assert [h.result for h in ex.history] == ["ok"] * len(commands), [(h.command, h.reason) for h in ex.history]
     q = plant.configuration()
     lo, hi = robot.position_limits()
@@ -123,7 +126,7 @@ def test_commands_run_to_done(robot: KinematicModel, commands: list[str]) -> Non
 def test_cut_needs_a_knife_in_hand(robot: KinematicModel) -> None:
     knife = detected("knife", (0.45, -0.1), (0.03, 0.03, 0.1), 9, "grasp")
     orange = detected("orange", (0.58, -0.28), (0.074, 0.074, 0.076), 7, "grasp")  # on the right hand's side
-    objects = [o for o in kitchen() if o.name not in ("orange", "plate")] + [knife, orange]
+    objects = [o for o in kitchen() if o.name not in ("orange", "plate", "milk box")] + [knife, orange]
     ex, _ = run(robot, ["righthand cut orange"], objects)
     assert ex.history[-1].result == "failed" and "knife" in ex.history[-1].reason
     ex, _ = run(robot, ["righthand take knife", "righthand cut orange"], objects)
@@ -275,3 +278,64 @@ def test_a_held_object_that_perception_lost_is_still_the_one_used(robot: Kinemat
     while ex.busy and plant.time < 60:
         ex.tick()
     assert [h.result for h in ex.history] == ["ok", "ok"], [(h.command, h.reason) for h in ex.history]
+
+
+def test_a_take_whose_every_approach_is_blocked_fails_before_the_robot_moves(robot: KinematicModel) -> None:
+    """An orange hemmed in by boxes on every side a right hand could come from: the take fails at
+    once, naming a neighbour in the way, and the joints never move (a palm driven into the
+    neighbour had pushed it at 680 N)."""
+    from v2c_executor.primitives import NATURAL_APPROACH
+
+    orange = _round("orange", (0.5, -0.1), 0.037, 0.074, [], 2)
+    walls = []
+    for k, turn in enumerate(np.radians([-50.0, -25.0, 0.0, 25.0, 50.0])):
+        back = -(pin_rotz(turn) @ NATURAL_APPROACH["right"])  # where the hand comes from
+        xy = orange.position[:2] + 0.1 * back[:2]
+        walls.append(detected(f"box{k}", (float(xy[0]), float(xy[1])), (0.08, 0.08, 0.2), 10 + k, ""))
+    objects = [orange, *walls]
+    plant = KinematicPlant(robot, objects)
+    ex = Executor(robot, plant, CONFIG)
+    ex.set_objects(objects)
+    q0 = plant.configuration().copy()
+    assert ex.submit("righthand take orange").state == "idle"
+    for _ in range(50):
+        ex.tick()
+    last = ex.history[-1]
+    assert last.result == "failed" and "blocked" in last.reason and "box" in last.reason, last
+    np.testing.assert_array_equal(plant.configuration()[7:], q0[7:])
+
+
+def pin_rotz(angle: float) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def test_a_turned_box_is_taken_by_whichever_face_near_the_hands_way_is_clear() -> None:
+    """A box turned 20° offers the right hand two faces within the approach turn; a neighbour
+    behind the preferred one's palm makes the grasp take the other, clearer one."""
+    from v2c_executor.primitives import best_grasp, grasp_approaches, hand_clearance
+
+    rot = pin_rotz(np.radians(20.0))
+    centre = np.array([0.5, -0.1, TABLE_TOP + 0.1])
+    box = DetectedObject(2, "milk box", "box", centre, rot, np.array([0.07, 0.07, 0.2]), 1.0, 900)
+    faces = grasp_approaches(box, "right")
+    assert len(faces) == 2
+    alone = best_grasp(box, "right", {"milk box": box}, TABLE_TOP + 0.05)
+    behind = alone.translation - 0.08 * alone.rotation[:, 2]
+    blocker = detected("cup", (float(behind[0]), float(behind[1])), (0.06, 0.06, 0.1), 3, "")
+    chosen = best_grasp(box, "right", {"milk box": box, "cup": blocker}, TABLE_TOP + 0.05)
+    assert hand_clearance(chosen, [blocker]) > hand_clearance(alone, [blocker]) + 0.01
+    assert abs(float(chosen.rotation[:, 2] @ alone.rotation[:, 2])) < 1e-6  # the perpendicular face
+
+
+def test_the_reach_judge_takes_a_box_side_grasp_on_any_vertical_face() -> None:
+    from robot_description.catalog import CATALOG
+    from v2c_executor.evaluate import grasp_distance
+
+    spec, pose = CATALOG["milk box"], np.eye(4)
+    (side,) = [g for g in spec.grasps if g.name == "side"]
+    x, _, z = side.xyz
+    for point in ([x, 0.0, z], [-x, 0.0, z], [0.0, x, z], [0.0, -x, z]):
+        assert grasp_distance(spec, 1.0, pose, np.array(point)) == pytest.approx(0.0, abs=1e-9)
+    assert grasp_distance(spec, 1.0, pose, np.array([0.0, 0.0, z])) == pytest.approx(abs(x), abs=1e-9)
+    assert grasp_distance(spec, 1.0, pose, np.array([x, 0.0, z + 0.05])) == pytest.approx(0.05, abs=1e-9)

@@ -53,6 +53,10 @@ class PrimitiveConfig:
         stir_radius: radius of stirring circles (m); stir_turns circles at stir_period (s) each.
         cut_stroke: half length of a sawing stroke (m); cut_strokes strokes.
         push_distance: how far ``push`` moves the object (m).
+        min_clearance: least clearance (m; negative: overlap) between the region a hand sweeps on
+            its best approach (:data:`HAND_FOOTPRINT`, drawn with a margin) and the other objects
+            for a grasp to be tried; below it the primitive fails before moving. Overlaps up to
+            about 1 cm were grasped without touching; 3.5 cm ran the palm into the neighbour.
         collision_force: contact force on a hand (from anything but the object it holds) that
             stops a via move (a path through free space: above, pre-grasp, lift, over a target,
             withdraw) as a collision (N): pressing on with the arm's effort tipped the robot.
@@ -82,6 +86,7 @@ class PrimitiveConfig:
     cut_stroke: float = 0.04
     cut_strokes: int = 3
     push_distance: float = 0.08
+    min_clearance: float = -0.02
     collision_force: float = 40.0
 
 
@@ -336,7 +341,8 @@ def grasp_approaches(obj: DetectedObject, side: str) -> list[tuple[np.ndarray, f
     """Candidate horizontal approach directions of a side grasp, each with a preference (higher is
     better): for round objects every 10° within :data:`APPROACH_TURN` of the hand's natural
     direction (:data:`NATURAL_APPROACH`), preferring it, and for a cup the direction that puts
-    its handle farthest from the palm; for boxes the horizontal face normal closest to it."""
+    its handle farthest from the palm; for boxes the horizontal face normals within
+    :data:`APPROACH_TURN` of it, preferring the closest (the closest alone when none is)."""
     natural = NATURAL_APPROACH[side]
     rot = np.asarray(obj.rotation, float)
     if obj.shape in ("cylinder", "sphere"):
@@ -352,8 +358,11 @@ def grasp_approaches(obj: DetectedObject, side: str) -> list[tuple[np.ndarray, f
             out.append((z, pref))
         return out
     faces = [_horizontal(sign * rot[:, k]) for k in range(3) for sign in (1.0, -1.0) if abs(rot[2, k]) < 0.5]
-    z = max(faces, key=lambda f: float(f @ natural)) if faces else natural
-    return [(z, 0.0)]
+    if not faces:
+        return [(natural, 0.0)]
+    turn_cos = np.cos(APPROACH_TURN)
+    near = [(f, 0.02 * float(f @ natural)) for f in faces if float(f @ natural) >= turn_cos]
+    return near or [(max(faces, key=lambda f: float(f @ natural)), 0.0)]
 
 
 def grasp_pose(obj: DetectedObject, side: str, approach: np.ndarray | None = None) -> pin.SE3:
@@ -394,17 +403,36 @@ def hand_clearance(grasp: pin.SE3, others: list[DetectedObject]) -> float:
     return best
 
 
-def best_grasp(obj: DetectedObject, side: str, objects: Mapping[str, DetectedObject], floor: float) -> pin.SE3:
+def best_grasp(
+    obj: DetectedObject,
+    side: str,
+    objects: Mapping[str, DetectedObject],
+    floor: float,
+    min_clearance: float = -np.inf,
+) -> pin.SE3:
     """The side grasp among :func:`grasp_approaches` whose swept hand region keeps clearest of the
     other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), its frame
-    raised to at least ``floor`` (m, world z)."""
+    raised to at least ``floor`` (m, world z).
+
+    Raises:
+        PrimitiveFailed: every approach sweeps the hand closer than ``min_clearance`` (m; negative:
+            an overlap) to another object, which the hand would run into; the reason names it.
+    """
     others = [o for n, o in objects.items() if n not in (obj.name, "table")]
     scored = []
     for z, pref in grasp_approaches(obj, side):
         g = grasp_pose(obj, side, z)
         g.translation = np.array([g.translation[0], g.translation[1], max(g.translation[2], floor)])
-        scored.append((min(hand_clearance(g, others), CLEARANCE_WANTED) + pref, g))
-    return max(scored, key=lambda sg: sg[0])[1]
+        clearance = hand_clearance(g, others)
+        scored.append((min(clearance, CLEARANCE_WANTED) + pref, clearance, g))
+    _, clearance, grasp = max(scored, key=lambda s: s[0])
+    if clearance < min_clearance:
+        blocker = min(others, key=lambda o: hand_clearance(grasp, [o]))
+        raise PrimitiveFailed(
+            f"blocked: every {side} hand approach to the {obj.name} sweeps through the {blocker.name} "
+            f"({-clearance:.3f} m overlap)"
+        )
+    return grasp
 
 
 def bimanual_grasps(obj: DetectedObject) -> dict[str, pin.SE3]:
@@ -530,7 +558,7 @@ class Reach(Primitive):
         if len(self.sides) == 2:
             grasps = bimanual_grasps(obj)
         else:
-            grasps = {s: best_grasp(obj, s, view.objects, floor) for s in self.sides}
+            grasps = {s: best_grasp(obj, s, view.objects, floor, c.min_clearance) for s in self.sides}
         along = 0.0 if len(self.sides) == 2 else c.finger_offset
         grasps = {
             s: pin.SE3(g.rotation, g.translation - c.grasp_clearance * g.rotation[:, 2] - along * g.rotation[:, 0])
