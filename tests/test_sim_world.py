@@ -242,6 +242,40 @@ def test_scene_is_seeded_and_well_formed():
         build_scene(0, SceneConfig(num_objects=20, max_large=20, with_robot=False))
 
 
+def test_a_task_layout_puts_its_objects_on_the_hands_side_with_room_around_them():
+    """required_y and required_gap: over a few seeds the required objects stand in the right
+    hand's strip, and no other footprint comes within the gap of theirs (object centres at least
+    gap + the two inscribed radii apart); the others still spread over the whole reach width."""
+    from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y
+
+    lo, hi = HAND_SIDE_Y["right"]
+    config = SceneConfig(
+        num_objects=5,
+        required=("cup", "milk box"),
+        required_y=(lo, hi),
+        required_gap=HAND_ROOM,
+        with_robot=False,
+        settle_time=0.0,
+    )
+    others_y = []
+    for seed in range(6):
+        with build_scene(seed, config) as scene:
+            spawned = {**scene.objects, **{f"block{k}": d for k, d in enumerate(scene.distractors)}}
+            xy = {n: scene.world.body_pose(o.body)[:2, 3] for n, o in spawned.items()}
+            for name in config.required:
+                assert lo <= xy[name][1] <= hi, (seed, name, xy[name])
+                r = 0.5 * min(spawned[name].footprint)
+                for other, p in xy.items():
+                    gap = np.linalg.norm(p - xy[name]) - r - 0.5 * min(spawned[other].footprint)
+                    assert other == name or gap >= HAND_ROOM - 1e-3, (seed, name, other, gap)
+            others_y += [p[1] for n, p in xy.items() if n in scene.objects and n not in config.required]
+    assert max(others_y) > hi  # the rest of the table is still used
+    with pytest.raises(ValueError):
+        SceneConfig(required_y=(0.2, -0.2))
+    with pytest.raises(ValueError):
+        SceneConfig(required_gap=-0.1)
+
+
 def test_world_sheet_command_writes_pngs(tmp_path):
     out, small = tmp_path / "sheet.png", tmp_path / "small.png"
     assert sheet_main(["--seed", "3", "--out", str(out), "--small", str(small), "--small-width", "640"]) == 0

@@ -4,7 +4,7 @@
    SIM-V2C generator into an IIT-V2C-layout folder;
 2. starts the translator (with the committed model, or ``--model``), vision and executor nodes as
    separate processes the way ``ros2 run`` starts them (``--composed``: the three in this process);
-   the executor builds its own seeded scene holding the task's objects;
+   the executor builds its own seeded scene holding the task's objects on the acting hand's side;
 3. plays the demonstration on ``/v2c/camera/image_raw`` with the video publisher (a clip end after
    each clip, each clip acknowledged by the translator before the next);
 4. the translator publishes one command per clip on ``/v2c/command``; the executor runs them in
@@ -258,13 +258,14 @@ class ComposedNodes:
 def run_loop(
     demo: Demonstration,
     model_dir: Path,
-    robot_seed: int,
+    executor_params: dict[str, object],
     domain: int,
     logs: Path,
     timeout: float,
     composed: bool = False,
 ) -> tuple[LoopRecord, str]:
-    """Run the nodes on ``demo`` (robot scene ``robot_seed``, node logs in ``logs``): returns what
+    """Run the nodes on ``demo`` (the executor node's scene ``executor_params``: seed, num_objects,
+    objects, objects_side; node logs in ``logs``): returns what
     was observed and "", or the record so far and why the loop did not complete."""
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Image
@@ -283,7 +284,7 @@ def run_loop(
     os.environ.update(env)  # this process's probe needs the Fast DDS profile (large frames) too
     params = {
         "v2c_translator": {"model_dir": str(model_dir)},
-        "v2c_executor": {"seed": robot_seed, "num_objects": EXECUTOR_OBJECTS},
+        "v2c_executor": executor_params,
     }
     by_exe = {"translator": params["v2c_translator"], "executor": params["v2c_executor"], "vision": {}}
     procs: list[NodeProcess] = []
@@ -440,7 +441,7 @@ def print_report(demo: Demonstration, record: LoopRecord) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     """Run the demo; see the module docstring for the exit status."""
     args = _parse_args(argv)
-    from v2c_bringup.tasks import executor_scene_seed, model_corpus_config, render_demonstration, task_commands
+    from v2c_bringup.tasks import executor_objects, model_corpus_config, render_demonstration, task_commands
     from v2c_translator.translate_cli import default_model_dir
 
     t0 = time.monotonic()
@@ -475,11 +476,22 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  rendered the human demonstration: {len(demo.clips)} clips, {demo.video} ({time.monotonic() - t:.1f} s)")
     for c in demo.given_up:
         print(f"  NOTE: the demonstrator could not show {c!r}; the generator replaced it")
-    robot_seed = executor_scene_seed(demo.commands, args.seed, EXECUTOR_OBJECTS)
-    print(f"  executor scene seed {robot_seed} holds {executor_needs(demo.commands)}")
+    robot_seed = args.seed
+    scene_objects, side = executor_objects(demo.commands)
+    where = f" on the {side} hand's side" if side else ""
+    print(
+        f"  executor scene seed {robot_seed}: {EXECUTOR_OBJECTS} objects, {', '.join(scene_objects)} among them{where}"
+    )
 
     record, failure = run_loop(
-        demo, model_dir, robot_seed, domain, out, args.timeout - (time.monotonic() - t0), args.composed
+        demo,
+        model_dir,
+        {"seed": robot_seed, "num_objects": EXECUTOR_OBJECTS, "objects": ",".join(scene_objects)}
+        | ({"objects_side": side} if side else {}),
+        domain,
+        out,
+        args.timeout - (time.monotonic() - t0),
+        args.composed,
     )
     if failure and not record.clips:  # a piece of the loop is missing or broken: nothing to report
         print(f"v2c-demo: {failure} (node logs in {out})", file=sys.stderr)

@@ -4,8 +4,8 @@ A task's commands must be showable by the SIM-V2C demonstrator (:data:`v2c_trans
 and mappable by the executor (:func:`v2c_executor.lexicon.map_command`), so the same words drive the
 human's rendering and the robot's primitives. :func:`render_demonstration` renders a task with the
 SIM-V2C generator into an IIT-V2C-layout folder (``test.txt`` + ``videos/``) that the video
-publisher reads as a clip list; :func:`executor_scene_seed` finds a seed whose executor scene holds
-every object the commands act on.
+publisher reads as a clip list; :func:`executor_objects` says what the executor's scene must hold
+and on which side of the table.
 """
 
 from __future__ import annotations
@@ -122,28 +122,20 @@ def executor_needs(commands: tuple[str, ...]) -> list[tuple[str, ...]]:
     return needs
 
 
-def executor_scene_seed(commands: tuple[str, ...], seed: int, num_objects: int, tries: int = 2000) -> int:
-    """The first scene seed from ``seed`` on whose executor scene (``v2c_sim.scene.build_scene`` with
-    ``SceneConfig(num_objects=num_objects)``, what the executor node builds) holds an object for every
-    need of :func:`executor_needs`. Scenes are built without robot and settling: the objects drawn
-    do not depend on either.
+def executor_objects(commands: tuple[str, ...]) -> tuple[tuple[str, ...], str]:
+    """What the executor's scene must hold for ``commands``: the first catalog object of each of
+    :func:`executor_needs`, and the hand side (``v2c_sim.scene.HAND_SIDE_Y`` key) to place them
+    on: the one hand every command uses (``both`` for bothhand), or "" (anywhere) when they mix."""
+    from v2c_common.language import parse
+    from v2c_executor.lexicon import map_command
 
-    Raises:
-        TaskError: no such seed within ``tries`` seeds.
-    """
-    from v2c_sim.scene import SceneConfig, build_scene
-
-    needs = executor_needs(commands)
-    config = SceneConfig(num_objects=num_objects, with_robot=False, settle_time=0.0)
-    for candidate in range(seed, seed + tries):
-        try:
-            scene = build_scene(candidate, config)
-        except RuntimeError:
-            continue
-        with scene:
-            if all(set(names) & set(scene.objects) for names in needs):
-                return candidate
-    raise TaskError(f"no executor scene with {needs} among seeds {seed}..{seed + tries - 1} ({num_objects} objects)")
+    required = tuple(dict.fromkeys(names[0] for names in executor_needs(commands)))
+    sides = {map_command(parse(text)).sides for text in commands}
+    side = ""
+    if len(sides) == 1:
+        (only,) = sides
+        side = only[0] if len(only) == 1 else "both"
+    return required, side
 
 
 def model_corpus_config(model_dir: Path) -> GeneratorConfig | None:

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from v2c_bringup.tasks import TaskError, check_commands, executor_needs, model_corpus_config, render_demonstration
+from v2c_bringup.tasks import TaskError, check_commands, executor_objects, model_corpus_config, render_demonstration
 
 SEED_OFFSET = 7_000_000
 """Demonstration scene seeds are ``SEED_OFFSET + --seed + episode``: not among SIM-V2C's (hashed) video seeds."""
@@ -154,12 +154,17 @@ def execute(
     from v2c_executor.wbc.model import KinematicModel
     from v2c_sim.camera import Camera, CameraConfig, look_at
     from v2c_sim.plant import PlantConfig
-    from v2c_sim.scene import SceneConfig, build_scene
+    from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y, SceneConfig, build_scene
     from v2c_vision.core import detect_in_frame
 
-    required = tuple(dict.fromkeys(names[0] for names in executor_needs(tuple(truth))))
+    required, side = executor_objects(tuple(truth))
     config = SceneConfig(
-        num_objects=len(required) + 2, required=required, num_distractors=1, plant=PlantConfig(omega_dt=0.3)
+        num_objects=len(required) + 2,
+        required=required,
+        required_y=HAND_SIDE_Y.get(side),
+        required_gap=HAND_ROOM,
+        num_distractors=1,
+        plant=PlantConfig(omega_dt=0.3),
     )
     outcomes: list[StepOutcome] = []
     with build_scene(robot_seed, config) as scene:

@@ -1,7 +1,9 @@
 """Executor node: commands in, the simulated humanoid acting, its head camera and state out
 (thin over :mod:`v2c_executor.executor`).
 
-Owns a v2c_sim scene (table, objects, robot; ``seed``) and drives its robot through the executor
+Owns a v2c_sim scene (table, ``num_objects`` objects, robot; ``seed``; ``objects``: catalog names,
+comma-separated, the scene must hold, placed on the ``objects_side`` hand's side of the table,
+``right``, ``left`` or ``both``, when given, with ``objects_gap`` m of room around each) and drives its robot through the executor
 core at ``control_rate`` Hz of simulated time, ``loop_period`` s of simulated time per timer tick
 (the simulation runs as fast as the machine allows, at most in real time).
 
@@ -53,11 +55,14 @@ class ExecutorNode(Node):
         from robot_description import humanoid as H
         from v2c_sim.camera import Camera
         from v2c_sim.plant import PlantConfig
-        from v2c_sim.scene import SceneConfig, build_scene
+        from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y, SceneConfig, build_scene
 
         p = {
             "seed": self.declare_parameter("seed", 0).value,
             "num_objects": self.declare_parameter("num_objects", 5).value,
+            "objects": self.declare_parameter("objects", "").value,
+            "objects_side": self.declare_parameter("objects_side", "").value,
+            "objects_gap": self.declare_parameter("objects_gap", HAND_ROOM).value,
             "control_rate": self.declare_parameter("control_rate", 500.0).value,
             "loop_period": self.declare_parameter("loop_period", 0.02).value,
             "camera_rate": self.declare_parameter("camera_rate", 10.0).value,
@@ -80,7 +85,18 @@ class ExecutorNode(Node):
             )
             # omega_dt bounds the explicit (waist, neck, finger) servos; legs and arms are implicit
             plant = PlantConfig(omega_dt=p["servo_omega_dt"])
-            self.scene = build_scene(int(p["seed"]), SceneConfig(num_objects=int(p["num_objects"]), plant=plant))
+            required = tuple(n.strip() for n in str(p["objects"]).split(",") if n.strip())
+            side = str(p["objects_side"])
+            if side and side not in HAND_SIDE_Y:
+                raise ValueError(f"objects_side must be empty or one of {', '.join(HAND_SIDE_Y)}, got {side!r}")
+            scene_config = SceneConfig(
+                num_objects=max(int(p["num_objects"]), len(required)),
+                required=required,
+                required_y=HAND_SIDE_Y.get(side),
+                required_gap=float(p["objects_gap"]),
+                plant=plant,
+            )
+            self.scene = build_scene(int(p["seed"]), scene_config)
         except (ValueError, RuntimeError) as e:
             raise StartupError(str(e)) from e
         self.plant = self.scene.robot

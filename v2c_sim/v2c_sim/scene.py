@@ -30,6 +30,18 @@ SPAWN_CLEARANCE = 5e-4
 """Objects are spawned this far above the table top (m) and settle onto it."""
 LARGE_FOOTPRINT = 0.05
 """Objects whose bounding footprint exceeds this area (m²) count as large (pan, tray, board, plate)."""
+HAND_SIDE_Y: dict[str, tuple[float, float]] = {
+    "right": (-0.45, 0.15),
+    "left": (-0.15, 0.45),
+    "both": (-0.15, 0.15),
+}
+"""Table strip (y range of object centres, m, world; the robot faces +x, its left is +y) each hand
+works on: its own half and 15 cm past the middle; both hands together: the middle 30 cm."""
+TASK_LAYOUT_TRIES = 50
+"""Times the task's (required) objects of a task layout are drawn afresh together before giving up."""
+HAND_ROOM = 0.10
+"""Clearance (m) a person setting the table for a task leaves around the task's objects (a
+``required_gap``): about a hand's width, so a hand's approach passes beside the neighbours."""
 
 
 def is_large(spec: ObjectSpec) -> bool:
@@ -46,11 +58,17 @@ class SceneConfig:
         required: catalog names that must be in the scene (e.g. a command's object and target).
         candidates: catalog names to draw the rest from (all of the catalog when empty).
         max_large: at most this many large objects (see ``is_large``) besides required ones.
-        num_distractors: plain blocks placed among the objects.
+        num_distractors: plain blocks placed among the objects (at most: with a task layout, a
+            ``required_y`` or ``required_gap``, one that finds no room is left out, and an
+            object other than the required ones that finds none gives way to a smaller one).
         table_distance: pelvis to the table's near edge along +x (m).
         reach_x: x range of object centres (m, world).
         reach_y: y range of object centres (m, world).
+        required_y: y range (m, world) of the ``required`` objects' centres (None: ``reach_y``);
+            e.g. :data:`HAND_SIDE_Y` of the hand a task uses, as a person sets a table for it.
         gap: minimum clearance between object footprints (m).
+        required_gap: minimum clearance between a required object's footprint and any other (m;
+            at most ``gap`` has no effect): room for a hand to reach it.
         random_colors: recolour objects and distractors at random (else catalog colours).
         random_light: random light direction and strength (else ``Lighting()``).
         random_textures: give the table top one of ``NUM_TEXTURES`` procedural textures (wood grain
@@ -70,7 +88,9 @@ class SceneConfig:
     table_distance: float = 0.32
     reach_x: tuple[float, float] = (0.42, 0.68)
     reach_y: tuple[float, float] = (-0.45, 0.45)
+    required_y: tuple[float, float] | None = None
     gap: float = 0.02
+    required_gap: float = 0.0
     random_colors: bool = True
     random_light: bool = True
     random_textures: bool = False
@@ -90,13 +110,14 @@ class SceneConfig:
             raise ValueError(
                 f"num_objects must be between len(required)={len(self.required)} and {len(pool)} available objects"
             )
-        if self.num_distractors < 0 or self.settle_time < 0:
-            raise ValueError("num_distractors and settle_time must be >= 0")
+        if self.num_distractors < 0 or self.settle_time < 0 or self.required_gap < 0:
+            raise ValueError("num_distractors, settle_time and required_gap must be >= 0")
         table_far = self.table_distance + TABLE_SIZE[1]
         if not (self.table_distance < self.reach_x[0] < self.reach_x[1] < table_far):
             raise ValueError("reach_x must lie on the table")
-        if not (-TABLE_SIZE[0] / 2 < self.reach_y[0] < self.reach_y[1] < TABLE_SIZE[0] / 2):
-            raise ValueError("reach_y must lie on the table")
+        for name, (y0, y1) in (("reach_y", self.reach_y), ("required_y", self.required_y or self.reach_y)):
+            if not (-TABLE_SIZE[0] / 2 < y0 < y1 < TABLE_SIZE[0] / 2):
+                raise ValueError(f"{name} must be an increasing range on the table, got {(y0, y1)}")
 
 
 @dataclass(frozen=True)
@@ -276,17 +297,36 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
         names.append(name)
     if len(names) < config.num_objects:
         raise RuntimeError(f"only {len(names)} objects fit the candidates and max_large={config.max_large}")
-    # place the biggest footprints first
-    names.sort(key=lambda n: -CATALOG[n].size[0] * CATALOG[n].size[1])
-    placed: list[np.ndarray] = []
+    # place the biggest footprints first; with a task layout, the task's (required) objects first
+    task_first = config.required_y is not None or config.required_gap > config.gap
+    names.sort(key=lambda n: (task_first and n not in config.required, -CATALOG[n].size[0] * CATALOG[n].size[1]))
+    placed: list[tuple[np.ndarray, bool]] = []
     spawned: list[tuple[str, int, float, tuple[float, float]]] = []
+    task = [n for n in names if n in config.required] if task_first else []
+    laid_out: dict[str, tuple[float, tuple[float, float, float]]] = {}
+    for _ in range(TASK_LAYOUT_TRIES):  # the task's objects together, redrawn until they fit
+        try:
+            placed.clear()
+            laid_out = {name: _draw_pose(rng, config, placed, name) for name in task}
+            break
+        except RuntimeError:
+            continue
+    if len(laid_out) < len(task):
+        raise RuntimeError(
+            f"cannot lay out {task} in required_y={config.required_y} with {config.required_gap} m of room"
+        )
+    spare = [n for n in pool if n not in names and not is_large(CATALOG[n])] if task_first else []
     for name in names:
+        while name not in laid_out:
+            try:
+                laid_out[name] = _draw_pose(rng, config, placed, name)
+            except RuntimeError:  # around a task layout, an object that does not fit gives way to a smaller one
+                if not spare:
+                    raise
+                name = spare.pop(0)
         spec = CATALOG[name]
-        scale = float(rng.uniform(*spec.scale_range))
+        scale, (x, y, yaw) = laid_out[name]
         length, width = spec.size[0] * scale, spec.size[1] * scale
-        lo, hi = spec.bounds
-        offset = ((lo[0] + hi[0]) / 2 * scale, (lo[1] + hi[1]) / 2 * scale)
-        x, y, yaw = _place(rng, config, placed, length, width, name, offset)
         body = world.load_urdf(spec.urdf, yaw_pose(x, y, top + SPAWN_CLEARANCE, yaw), scale=scale)
         if config.random_colors:
             base = _random_color(rng)
@@ -299,7 +339,12 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
     blocks: list[tuple[int, tuple[float, float]]] = []
     for _ in range(config.num_distractors):
         size = rng.uniform(0.03, 0.07, 3)
-        x, y, yaw = _place(rng, config, placed, float(size[0]), float(size[1]), "distractor")
+        try:
+            x, y, yaw = _place(rng, config, placed, float(size[0]), float(size[1]), "distractor")
+        except RuntimeError:
+            if task_first:  # clutter around a task layout: left out where it does not fit
+                continue
+            raise
         shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=(size / 2).tolist(), physicsClientId=c)
         visual = pb.createVisualShape(
             pb.GEOM_BOX, halfExtents=(size / 2).tolist(), rgbaColor=_random_color(rng), physicsClientId=c
@@ -333,24 +378,39 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
     return Scene(seed, config, world, table, objects, distractors, robot)
 
 
+def _draw_pose(
+    rng: np.random.Generator, config: SceneConfig, placed: list[tuple[np.ndarray, bool]], name: str
+) -> tuple[float, tuple[float, float, float]]:
+    """Draw a catalog object's scale and a free pose for it (:func:`_place`)."""
+    spec = CATALOG[name]
+    scale = float(rng.uniform(*spec.scale_range))
+    lo, hi = spec.bounds
+    offset = ((lo[0] + hi[0]) / 2 * scale, (lo[1] + hi[1]) / 2 * scale)
+    length, width = spec.size[0] * scale, spec.size[1] * scale
+    return scale, _place(rng, config, placed, length, width, name, offset, required=name in config.required)
+
+
 def _place(
     rng: np.random.Generator,
     config: SceneConfig,
-    placed: list[np.ndarray],
+    placed: list[tuple[np.ndarray, bool]],
     length: float,
     width: float,
     name: str,
     offset: tuple[float, float] = (0.0, 0.0),
+    required: bool = False,
 ) -> tuple[float, float, float]:
-    """Draw a free pose (x, y, yaw) of an object frame in the reach rectangle whose footprint
-    (``length`` × ``width`` centred at ``offset`` in the object frame) lies on the table clear of
-    the footprints placed so far; record the footprint."""
+    """Draw a free pose (x, y, yaw) of an object frame in the reach rectangle (``reach_x`` ×
+    ``reach_y``, or ``required_y`` for a ``required`` object) whose footprint (``length`` ×
+    ``width`` centred at ``offset`` in the object frame) lies on the table clear of the footprints
+    placed so far (by ``gap``, or ``required_gap`` where either is required); record the footprint."""
+    y_range = config.required_y if required and config.required_y else config.reach_y
     table_x0 = config.table_distance
     table_x1 = config.table_distance + TABLE_SIZE[1]
     margin = 0.01
     for _ in range(500):
         x = float(rng.uniform(*config.reach_x))
-        y = float(rng.uniform(*config.reach_y))
+        y = float(rng.uniform(*y_range))
         yaw = float(rng.uniform(-math.pi, math.pi))
         cx = x + math.cos(yaw) * offset[0] - math.sin(yaw) * offset[1]
         cy = y + math.sin(yaw) * offset[0] + math.cos(yaw) * offset[1]
@@ -360,7 +420,10 @@ def _place(
             and quad[:, 0].max() < table_x1 - margin
             and np.abs(quad[:, 1]).max() < TABLE_SIZE[0] / 2 - margin
         )
-        if on_table and not any(_overlap(quad, other, config.gap) for other in placed):
-            placed.append(quad)
+        if on_table and not any(
+            _overlap(quad, other, max(config.gap, config.required_gap) if required or req else config.gap)
+            for other, req in placed
+        ):
+            placed.append((quad, required))
             return x, y, yaw
     raise RuntimeError(f"cannot place {name} without overlap: too many or too large objects for the reach area")
