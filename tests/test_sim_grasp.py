@@ -87,6 +87,7 @@ def test_closed_hand_attaches_and_the_object_follows_the_lifted_hand(touching: S
     assert s.grasps.opposing_contact("right", s.obj)
     assert s.grasps.touching("right") == [s.obj]
     assert s.grasps.external_force("right") > 1.0  # pressing on an object it does not hold
+    assert Grasps(s.plant, light_mass=50.0).external_force("right") == 0.0  # lighter than light_mass: ignored
     assert s.grasps.attach("right", s.obj) == (True, "")
     assert s.grasps.held("right") == s.obj
     assert s.grasps.external_force("right") < 1.0  # the held object does not count

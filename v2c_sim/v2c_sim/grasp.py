@@ -60,14 +60,19 @@ class Grasps:
     Args:
         plant: the robot whose hands grasp.
         opposed_cos: dot-product bound below which two contact normals are opposed.
+        light_mass: bodies whose base is lighter than this (kg) are not obstacles to
+            :meth:`external_force`: the 2 g spheres of a pour, caught between the fingers and the
+            container, pressed on the hand with 170 N of solver force.
     """
 
-    def __init__(self, plant: RobotPlant, opposed_cos: float = OPPOSED_COS) -> None:
+    def __init__(self, plant: RobotPlant, opposed_cos: float = OPPOSED_COS, light_mass: float = 0.01) -> None:
         if not -1.0 <= opposed_cos < 0.0:
             raise ValueError(f"opposed_cos must be in [-1, 0), got {opposed_cos}")
         self.plant = plant
         self.opposed_cos = opposed_cos
+        self.light_mass = light_mass
         self._constraints: dict[str, tuple[int, int]] = {}  # side → (constraint id, object body)
+        self._mass: dict[int, float] = {}
 
     @property
     def _client(self) -> int:
@@ -97,16 +102,23 @@ class Grasps:
 
     def external_force(self, side: str) -> float:
         """Total normal force (N) on one hand (palm, phalanges, wrist) from bodies other than the
-        robot and the object the hand holds: what the hand bumps into."""
+        robot, the object the hand holds and bodies lighter than ``light_mass``: what the hand
+        bumps into."""
         held = self.held(side)
         total = 0.0
         for name in (*sum(hand_links(side), ()), f"{side}_wrist_link"):
             for cp in pb.getContactPoints(
                 self.plant.body, linkIndexA=self.plant.link_index(name), physicsClientId=self._client
             ):
-                if cp[2] not in (self.plant.body, held):
+                if cp[2] not in (self.plant.body, held) and self._base_mass(cp[2]) >= self.light_mass:
                     total += float(cp[9])
         return total
+
+    def _base_mass(self, body: int) -> float:
+        """Mass (kg) of a body's base link (cached; bodies do not change mass)."""
+        if body not in self._mass:
+            self._mass[body] = float(pb.getDynamicsInfo(body, -1, physicsClientId=self._client)[0])
+        return self._mass[body]
 
     def opposing_contact(self, side: str, body: int) -> bool:
         """True when the hand presses on ``body`` (normal force > 0) on its palm side (palm or
