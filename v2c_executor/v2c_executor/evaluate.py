@@ -1,8 +1,10 @@
 """``v2c-eval primitives``: success rates of the primitives on the simulated humanoid over
 randomised scenes, judged by the simulator.
 
-For every verb and hand, ``--scenes`` scenes are built from consecutive seeds (printed); the
-executor sees the scene only through its head camera (rendered, then the vision core's
+For every verb and hand, ``--scenes`` scenes are built from consecutive seeds (printed), the
+verb's object and target on the acting hand's side of the table (``v2c_sim.scene.HAND_SIDE_Y``)
+with a hand's width of room around them (``HAND_ROOM``), as a person sets a table for a task,
+among other objects anywhere; the executor sees the scene only through its head camera (rendered, then the vision core's
 ``detect_objects``), runs the verb's commands on the physical plant at 500 Hz, and the simulator
 judges the outcome:
 
@@ -101,7 +103,7 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
     from v2c_sim.camera import Camera
     from v2c_sim.grasp import spawn_particles
     from v2c_sim.plant import PlantConfig
-    from v2c_sim.scene import SceneConfig, build_scene
+    from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y, SceneConfig, build_scene
     from v2c_vision.core import detect_in_frame
 
     rng = np.random.default_rng(seed)
@@ -112,7 +114,14 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
     commands = commands_for(verb, hand, obj, target)
     ep = Episode(verb, hand, seed, commands)
     required = (obj,) if target is None else (obj, target)
-    config = SceneConfig(num_objects=len(required) + 2, required=required, num_distractors=1, plant=PlantConfig())
+    config = SceneConfig(
+        num_objects=len(required) + 2,
+        required=required,
+        required_y=HAND_SIDE_Y["both" if hand == "bothhand" else side],
+        required_gap=HAND_ROOM,
+        num_distractors=1,
+        plant=PlantConfig(),
+    )
     try:
         scene = build_scene(seed, config)
     except RuntimeError as e:
@@ -209,17 +218,29 @@ def fraction_inside(scene: object, target: str, particles: list[int]) -> float:
 
 
 def grasp_distance(spec: object, scale: float, obj_pose: np.ndarray, hand: np.ndarray) -> float:
-    """Distance (m) from a hand point to the nearest catalog grasp frame of an object (any yaw
-    for yaw-symmetric grasps)."""
+    """Distance (m) from a hand point to the nearest catalog grasp frame of an object: any yaw for
+    yaw-symmetric grasps; a side grasp on one face of a box-shaped object (its point on a vertical
+    face of the bounding box) stands for the same grasp on each of its four vertical faces, at the
+    same height (the catalog lists one face; a hand may take any)."""
+    local = (np.linalg.inv(obj_pose) @ np.append(hand, 1.0))[:3]
+    lo, hi = (np.asarray(b, float) * scale for b in spec.bounds)
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
     best = np.inf
     for g in spec.grasps:
-        local = np.linalg.inv(obj_pose) @ np.append(hand, 1.0)
         p = g.matrix(scale)[:3, 3]
         if g.yaw_symmetric:
             r, rl = np.hypot(p[0], p[1]), np.hypot(local[0], local[1])
             best = min(best, float(np.hypot(r - rl, local[2] - p[2])))
-        else:
-            best = min(best, float(np.linalg.norm(local[:3] - p)))
+            continue
+        points = [p]
+        on_face = np.isclose(np.abs(p[:2] - centre[:2]), half[:2], atol=1e-3 * scale)
+        if g.name == "side" and on_face.any():
+            points = [
+                np.array([centre[0] + sx * half[0] * (k == 0), centre[1] + sx * half[1] * (k == 1), p[2]])
+                for k in (0, 1)
+                for sx in (-1.0, 1.0)
+            ]
+        best = min(best, *(float(np.linalg.norm(local - q)) for q in points))
     return best
 
 
@@ -264,10 +285,12 @@ def main(argv: list[str] | None = None) -> int:
     if bad or args.scenes < 1:
         print(f"v2c-eval primitives: unknown verb/hand {bad} or --scenes < 1", file=sys.stderr)
         return 2
-    episodes = []
-    for verb in verbs:
-        for hand in hands:
-            for k in range(args.scenes):
+    episodes: list[Episode] = []
+    # scene by scene over every verb and hand, the table and the episodes rewritten after each
+    # episode: a run stopped part way keeps what it measured, spread over all verbs
+    for k in range(args.scenes):
+        for verb in verbs:
+            for hand in hands:
                 seed = args.seed + k
                 t0 = time.perf_counter()
                 ep = run_episode(verb, hand, seed, args.max_time)
@@ -278,15 +301,19 @@ def main(argv: list[str] | None = None) -> int:
                     file=sys.stderr,
                     flush=True,
                 )
-    table = summarise(episodes)
-    print(table)
+                _write(args, episodes, args.scenes * len(verbs) * len(hands))
+    print(summarise(episodes))
+    return 0
+
+
+def _write(args: argparse.Namespace, episodes: list[Episode], planned: int) -> None:
+    """Write the table (``--markdown``) and the episodes (``--json``) measured so far, of ``planned``."""
     if args.markdown:
-        args.markdown.write_text(
-            f"# v2c-eval primitives\n\nseeds {args.seed}..{args.seed + args.scenes - 1}\n\n{table}\n"
-        )
+        seeds = f"seeds {args.seed}..{args.seed + args.scenes - 1}"
+        done = "" if len(episodes) == planned else f" (in progress: {len(episodes)} of {planned} episodes)"
+        args.markdown.write_text(f"# v2c-eval primitives\n\n{seeds}{done}\n\n{summarise(episodes)}\n")
     if args.json:
         args.json.write_text(json.dumps([asdict(e) for e in episodes], indent=2))
-    return 0
 
 
 if __name__ == "__main__":
