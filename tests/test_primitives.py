@@ -339,3 +339,25 @@ def test_the_reach_judge_takes_a_box_side_grasp_on_any_vertical_face() -> None:
         assert grasp_distance(spec, 1.0, pose, np.array(point)) == pytest.approx(0.0, abs=1e-9)
     assert grasp_distance(spec, 1.0, pose, np.array([0.0, 0.0, z])) == pytest.approx(abs(x), abs=1e-9)
     assert grasp_distance(spec, 1.0, pose, np.array([x, 0.0, z + 0.05])) == pytest.approx(0.05, abs=1e-9)
+
+
+def test_a_hand_holding_something_else_puts_it_back_before_it_takes_the_next(robot: KinematicModel) -> None:
+    """'take cup' then 'pour milk to cup' (the demo's mistranslated first clip): the right hand
+    places the cup back where it stood, then takes the milk box and pours; it never opens over
+    the table with the cup still in it."""
+    objects = kitchen()
+    plant = KinematicPlant(robot, objects)
+    ex = Executor(robot, plant, CONFIG)
+    ex.set_objects(objects)
+    ex.submit("righthand take cup")
+    while ex.busy and plant.time < 30:
+        ex.tick()
+    assert ex.submit("righthand pour milk to cup").state == "idle"
+    phases: list[str] = []
+    while ex.busy and plant.time < 90:
+        status = ex.tick()
+        if status.primitive and (not phases or phases[-1] != status.primitive.split("/")[0]):
+            phases.append(status.primitive.split("/")[0])
+    assert [h.result for h in ex.history] == ["ok", "ok"], ex.history
+    assert phases == ["place", "take", "pour"]
+    assert ex.view.held["right"].name == "milk box"

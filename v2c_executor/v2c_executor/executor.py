@@ -37,6 +37,11 @@ from v2c_executor.wbc.tasks import ComTask, FramePoseTask, GazeTask, PostureTask
 from v2c_vision.core import DetectedObject
 
 IDLE, RUNNING, REFUSED = "idle", "running", "refused"
+NEEDS_HOLD = frozenset({"carry", "place", "pour"})
+"""Primitives that act on the object in the hand: taken first when the hand does not hold it."""
+EMPTY_HAND = frozenset({"take", "reach", "hold", "transfer", "push"})
+"""Primitives that start with an open hand. A hand that holds another object (or, for
+:data:`NEEDS_HOLD`, not the command's) first places it back where it was taken from."""
 
 
 @dataclass(frozen=True)
@@ -270,9 +275,13 @@ class Executor:
             return
         cfg = self.config.primitives
         held = self.view.held.get(plan.sides[0])
-        needs_hold = {"carry", "place", "pour"}
         steps: list[Primitive] = []
-        if plan.primitive in needs_hold and (held is None or held.name != obj):
+        takes = plan.primitive in EMPTY_HAND or (plan.primitive in NEEDS_HOLD and (held is None or held.name != obj))
+        for side in plan.sides if takes else ():  # put down what is in the way first, never drop it
+            other = self.view.held.get(side)
+            if other is not None and other.name != obj:
+                steps.append(PRIMITIVES["place"]((side,), other.name, None, cfg))
+        if plan.primitive in NEEDS_HOLD and (held is None or held.name != obj):
             steps.append(PRIMITIVES["take"](plan.sides, obj, None, cfg))
         if plan.primitive == "take" and target is not None:
             steps += [PRIMITIVES["take"](plan.sides, obj, None, cfg), PRIMITIVES["carry"](plan.sides, obj, target, cfg)]
