@@ -32,7 +32,7 @@ def test_demo_runs_the_loop_and_writes_the_video(ros_domain: int, untrained_mode
     out = tmp_path / "out"
     cmd = [str(DEMO), "--task", "move-cup", "--seed", "1", "--model", str(untrained_model), "--out", str(out)]
     res = subprocess.run(
-        [*cmd, "--domain-id", str(ros_domain)], env=ros_env(ros_domain), capture_output=True, text=True, timeout=170
+        [*cmd, "--domain-id", str(ros_domain)], env=ros_env(ros_domain), capture_output=True, text=True, timeout=450
     )
     text = res.stdout + res.stderr
     assert res.returncode == 0, text
@@ -68,7 +68,7 @@ def test_demo_with_the_committed_model(ros_domain: int, tmp_path: Path) -> None:
         env=ros_env(ros_domain),
         capture_output=True,
         text=True,
-        timeout=170,
+        timeout=450,
     )
     assert res.returncode == 0, res.stdout + res.stderr
     assert f"translator model: {COMMITTED_MODEL}" in res.stdout and "UNTRAINED" not in res.stdout

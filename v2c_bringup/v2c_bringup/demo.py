@@ -177,7 +177,12 @@ def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--video", default="v2c_demo.mp4", help="video file name in --out (.mp4 or .gif)")
     p.add_argument("--domain-id", type=int, default=None, help="ROS domain (default: derived from the pid)")
-    p.add_argument("--timeout", type=float, default=240.0, help="seconds the whole loop may take (default 240)")
+    p.add_argument(
+        "--timeout",
+        type=float,
+        default=420.0,
+        help="seconds the whole loop may take (default 420: the three commands of pour-milk took 231 s with the 2 cores busy)",
+    )
     return p.parse_args(argv)
 
 
