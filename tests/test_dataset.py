@@ -188,6 +188,24 @@ def test_generate_twice_identical_and_resume(tmp_path: Path, iit_v2c_dev: Path) 
     assert sheet is not None and sheet.shape[0] > 120 and np.std(sheet) > 10
 
 
+def test_test_only_corpus_keeps_the_scenes_and_puts_them_all_in_test(
+    iit_v2c_dev: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``--val-fraction 0 --test-fraction 1`` (a corpus only scored, like the ``hard`` test corpus):
+    the same videos and commands as the preset's plan, every one in test."""
+    hard = replace(PRESETS["hard"], clips=300)
+    plans = plan_corpus(hard, seed=1, annotation_path=iit_v2c_dev)
+    test_only = plan_corpus(replace(hard, val_fraction=0.0, test_fraction=1.0), seed=1, annotation_path=iit_v2c_dev)
+    assert Counter(p.split for p in plans)["test"] < len(plans) / 2
+    assert {p.split for p in test_only} == {"test"}
+    assert [(p.video_id, p.commands) for p in test_only] == [(p.video_id, p.commands) for p in plans]
+    with pytest.raises(ValueError, match="at most 1"):
+        replace(hard, val_fraction=0.2, test_fraction=0.9)
+    argv = ["generate", "--clips", "6", "--out", str(tmp_path / "c"), "--val-fraction", "0.5", "--test-fraction", "0.6"]
+    assert cli_main(argv) == 1
+    assert "at most 1" in capsys.readouterr().err and not (tmp_path / "c").exists()
+
+
 def test_cli_bad_input(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert cli_main(["stats", str(tmp_path)]) == 1
     assert "no train.txt" in capsys.readouterr().err

@@ -1,6 +1,7 @@
 """``v2c-dataset``: generate SIM-V2C, print statistics of an IIT-V2C-format dataset, draw contact sheets.
 
     v2c-dataset generate --clips 2400 --seed 0 --workers 2 --preset standard [--out DIR]
+        [--val-fraction F] [--test-fraction F]
     v2c-dataset stats DIR [--json PATH]
     v2c-dataset sheet DIR [--out-dir DIR] [--clips 24]
 
@@ -139,6 +140,13 @@ def _parser() -> argparse.ArgumentParser:
     g.add_argument("--out", type=Path, default=None, help="output folder (default $V2C_DATA/sim_v2c_<preset>_s<seed>)")
     g.add_argument("--preset", choices=sorted(PRESETS), default="standard", help="difficulty preset")
     g.add_argument("--clips-per-video", type=int, default=None, help="clips per source video (default: the preset's)")
+    g.add_argument("--val-fraction", type=float, default=None, help="share of scenes in val (default: the preset's)")
+    g.add_argument(
+        "--test-fraction",
+        type=float,
+        default=None,
+        help="share of scenes in test (default: the preset's); --val-fraction 0 --test-fraction 1 makes a test-only corpus",
+    )
     g.add_argument(
         "--annotations", type=Path, default=DEFAULT_ANNOTATIONS, help="real IIT-V2C annotations for command frequencies"
     )
@@ -167,6 +175,9 @@ def main(argv: list[str] | None = None) -> int:
             config = replace(PRESETS[args.preset], clips=args.clips)
             if args.clips_per_video:
                 config = replace(config, clips_per_video=args.clips_per_video)
+            for knob in ("val_fraction", "test_fraction"):
+                if getattr(args, knob) is not None:
+                    config = replace(config, **{knob: getattr(args, knob)})
             out = args.out or data_root() / f"sim_v2c_{args.preset}_s{args.seed}"
             if not args.annotations.is_file():
                 raise FileNotFoundError(f"{args.annotations}: IIT-V2C annotations (command frequencies) not found")

@@ -112,7 +112,9 @@ class GeneratorConfig:
         trim_jitter: ± frames by which the annotated start and end miss the action's.
         idle_hand: amplitude (m) of the non-acting hand's motion.
         val_fraction: share of scenes in val.
-        test_fraction: share of scenes in test.
+        test_fraction: share of scenes in test. ``val_fraction + test_fraction`` may reach 1: a
+            corpus only scored, never trained on (``--val-fraction 0 --test-fraction 1``, the
+            ``hard`` test corpus), puts every scene in test.
         max_attempts: tries per clip before its video gives the clip up.
     """
 
@@ -150,8 +152,8 @@ class GeneratorConfig:
             raise ValueError(f"idle_s must be 0 <= min <= max, got {self.idle_s}")
         if not 0 <= self.speed < 1 or not 0 <= self.body_scale <= 0.45:
             raise ValueError("speed must be in [0, 1) and body_scale in [0, 0.45]")
-        if self.val_fraction < 0 or self.test_fraction < 0 or self.val_fraction + self.test_fraction >= 1:
-            raise ValueError("val_fraction + test_fraction must be below 1")
+        if self.val_fraction < 0 or self.test_fraction < 0 or self.val_fraction + self.test_fraction > 1:
+            raise ValueError("val_fraction and test_fraction must be >= 0 with a sum of at most 1")
 
 
 PRESETS: dict[str, GeneratorConfig] = {
