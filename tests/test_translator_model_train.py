@@ -85,6 +85,20 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     assert json.loads(js.read_text())["results"]["test"][str(run)]["exact_match"] == 1.0
     assert evaluation.main(["--model", str(tmp_path / "none"), "--dataset", str(tiny_dataset)]) == 1
     assert "no such model folder" in capsys.readouterr().err
+    # ROOT:SPLIT scores another dataset's split in the same table, named after its folder
+    other = tmp_path / "other_v2c"
+    shutil.copytree(tiny_dataset, other)
+    write_annotations(other / "test.txt", [Annotation("P01_cam01_P01_t0_1", 0, 5, "lefthand open fridge")])
+    argv = ["--model", str(run), "--dataset", str(tiny_dataset), "--split", "test", "--split", f"{other}:test"]
+    assert evaluation.main([*argv, "--markdown", str(md), "--json", str(js)]) == 0
+    capsys.readouterr()
+    results = json.loads(js.read_text())["results"]
+    assert set(results) == {"test", "other_v2c:test"}
+    assert results["test"][str(run)]["clips"] == 4 and results["other_v2c:test"][str(run)]["clips"] == 1
+    assert results["other_v2c:test"][str(run)]["exact_match"] == 0.0  # its one clip is relabelled
+    assert "## Split `other_v2c:test`" in md.read_text()
+    assert evaluation.main([*argv[:4], "--split", f"{tmp_path / 'absent'}:test"]) == 1
+    assert "absent: no such dataset folder" in capsys.readouterr().err
 
     assert translate_cli.main([str(tmp_path / "nothing.avi"), "--model", str(run)]) == 1
     assert "no such video" in capsys.readouterr().err

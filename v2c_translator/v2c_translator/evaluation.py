@@ -155,7 +155,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="v2c-eval translation", description=__doc__.splitlines()[0])
     p.add_argument("--model", action="append", required=True, type=Path, help="model folder (repeatable)")
     p.add_argument("--dataset", required=True, type=Path, help="IIT-V2C-format dataset folder")
-    p.add_argument("--split", action="append", help="split to score (repeatable; default test)")
+    p.add_argument(
+        "--split",
+        action="append",
+        help="split to score (repeatable; default test): SPLIT of --dataset, or ROOT:SPLIT of another dataset "
+        "(e.g. the hard corpus's test split; reported as <ROOT folder name>:SPLIT)",
+    )
     p.add_argument("--beam", type=int, default=1, help="beam width (1: greedy)")
     p.add_argument("--markdown", type=Path, help="write the tables here")
     p.add_argument("--json", type=Path, help="write every figure here")
@@ -167,6 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from v2c_translator.features import FeatureExtractor, cache_split, default_threads
     from v2c_translator.inference import ModelLoadError, Translator
+    from v2c_translator.train import split_source, test_key
 
     torch.set_num_threads(args.threads or default_threads())
     splits = args.split or ["test"]
@@ -177,11 +183,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         extractors: dict[str, FeatureExtractor] = {}
         results: dict[str, dict[str, dict]] = {}
         md = [f"# Translation results (beam {args.beam})\n"]
-        for split in splits:
+        for entry in splits:
+            root, name = split_source(str(args.dataset), entry)
+            if not Path(root).is_dir():
+                raise FileNotFoundError(f"{root}: no such dataset folder")
+            split = test_key(entry)  # the table's and the JSON's name: SPLIT or <ROOT name>:SPLIT
             rows, first = [], None
             for d, tr in zip(args.model, translators, strict=True):
                 ext = extractors.setdefault(tr.extractor_name, FeatureExtractor(tr.extractor_name))
-                fs = cache_split(args.dataset, split, ext, n_frames=tr.n_frames)
+                fs = cache_split(Path(root), name, ext, n_frames=tr.n_frames)
                 hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks, beam=args.beam)]
                 m = score(fs.clip_ids, fs.commands, hyps)
                 results.setdefault(split, {})[str(d)] = m

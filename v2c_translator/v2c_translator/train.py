@@ -226,7 +226,7 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     seed_everything(cfg.seed)
     ext = FeatureExtractor(cfg.extractor)
     sources = {s: (cfg.dataset, s) for s in (cfg.train_split, cfg.val_split)}
-    sources |= {test_key(t): _test_source(cfg.dataset, t) for t in cfg.test_splits}
+    sources |= {test_key(t): split_source(cfg.dataset, t) for t in cfg.test_splits}
     splits = {k: cache_split(root, s, ext, cfg.n_frames, progress=progress) for k, (root, s) in sources.items()}
     vocab = Vocabulary.build(splits[cfg.train_split].commands)
     model_cfg = ModelConfig(
@@ -257,7 +257,7 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     return metrics
 
 
-def _test_source(dataset: str, entry: str) -> tuple[str, str]:
+def split_source(dataset: str, entry: str) -> tuple[str, str]:
     """``split`` → ``(dataset, split)``; ``ROOT:split`` → ``(ROOT, split)``."""
     root, _, split = entry.rpartition(":")
     return (root or dataset), split
