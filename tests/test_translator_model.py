@@ -34,23 +34,33 @@ def synthetic_set(n_clips: int = 20, n_frames: int = 12, dim: int = 24, seed: in
 VOCAB = Vocabulary.build(COMMANDS)
 
 
+def grid_of(arch: str) -> dict:
+    """``cellattention`` attends over frames × cells: give it a 3-cell grid with a per-cell projection."""
+    return {"cells": 3, "proj": 6} if arch == "cellattention" else {}
+
+
 def small_model(arch: str = "paper", rnn: str = "lstm", seed: int = 0, dim: int = 24, n_frames: int = 12) -> Captioner:
     torch.manual_seed(seed)
     cfg = ModelConfig(
-        vocab_size=len(VOCAB), arch=arch, rnn=rnn, feature_dim=dim, hidden=48, embed=32, n_frames=n_frames, max_words=10
-    )
+        vocab_size=len(VOCAB), arch=arch, rnn=rnn, feature_dim=dim, hidden=48, embed=32, n_frames=n_frames, max_words=10,
+        **grid_of(arch),
+    )  # fmt: skip
     return Captioner(cfg).eval()
 
 
 @pytest.mark.parametrize(
     ("arch", "rnn"),
-    [("paper", "lstm"), ("paper", "gru"), ("attention", "lstm"), ("seq2seq", "gru"), ("meanpool", "lstm")],
-)
+    [
+        ("paper", "lstm"), ("paper", "gru"), ("attention", "lstm"), ("seq2seq", "gru"), ("meanpool", "lstm"),
+        ("cellattention", "lstm"),
+    ],
+)  # fmt: skip
 def test_model_overfits_20_clips_to_exact_match(arch: str, rnn: str) -> None:
     data = synthetic_set()
     cfg = ModelConfig(
-        vocab_size=len(VOCAB), arch=arch, rnn=rnn, feature_dim=24, hidden=64, embed=32, n_frames=12, max_words=10
-    )
+        vocab_size=len(VOCAB), arch=arch, rnn=rnn, feature_dim=24, hidden=64, embed=32, n_frames=12, max_words=10,
+        **grid_of(arch),
+    )  # fmt: skip
     torch.set_num_threads(1)
     model, history, best = fit(
         cfg, VOCAB, data, data, lr=1e-2, batch_size=5, max_epochs=80, patience=80, seed=1, progress=False
@@ -229,12 +239,13 @@ def test_centred_features_ignore_the_static_scene() -> None:
         assert same == center
 
 
-def test_cell_projection_model_saves_loads_and_checks_its_extractor(tmp_path) -> None:
+@pytest.mark.parametrize("arch", ["attention", "cellattention"])
+def test_cell_projection_model_saves_loads_and_checks_its_extractor(tmp_path, arch: str) -> None:
     """A grid-feature model with the shared per-cell projection: save/load gives identical
     outputs, and a folder whose extractor gives other widths is refused."""
     torch.manual_seed(3)
     cfg = ModelConfig(
-        vocab_size=len(VOCAB), arch="attention", feature_dim=9 * FEATURE_DIM, hidden=16, embed=8, cells=9, proj=4
+        vocab_size=len(VOCAB), arch=arch, feature_dim=9 * FEATURE_DIM, hidden=16, embed=8, cells=9, proj=4
     )
     model = Captioner(cfg).eval()
     assert model.cell_proj.weight.shape == (4, FEATURE_DIM) and model.encoder.input_size == 36
@@ -248,3 +259,34 @@ def test_cell_projection_model_saves_loads_and_checks_its_extractor(tmp_path) ->
         save_model(tmp_path / "bad", model, VOCAB, "efficientnet-lite0")
     with pytest.raises(ValueError, match="cells"):
         ModelConfig(vocab_size=len(VOCAB), feature_dim=100, cells=9)
+
+
+def test_cell_attention_ranges_over_frames_times_cells_and_skips_padding() -> None:
+    """``cellattention``'s memory has one slot per (frame, cell), masked on padded frames: noise on
+    the padded frames changes nothing; on one cell of a real frame, its slot changes first."""
+    torch.manual_seed(4)
+    cfg = ModelConfig(vocab_size=len(VOCAB), arch="cellattention", feature_dim=24, hidden=16, embed=8, n_frames=12,
+                      cells=3, proj=5)  # fmt: skip
+    model = Captioner(cfg).eval()
+    data = synthetic_set(6, seed=9)
+    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    assert (~m).any()
+    x, _ = encode_targets(VOCAB, data.commands[:6], max_words=10)
+    with torch.inference_mode():
+        memory = model.encode(f, m)
+        assert memory["enc"].shape == (6, 12 * 3, 16) and memory["keys"].shape == (6, 12 * 3, 16)
+        assert torch.equal(memory["mask"], m.repeat_interleave(3, dim=1))
+        noisy = f + 3.0 * torch.randn_like(f) * (~m)[..., None]
+        assert torch.equal(model(noisy, m, x), model(f, m, x))
+        # without the mask the padded slots would take part: they differ from the real ones
+        assert not torch.allclose(model.encode(noisy, m)["enc"][~memory["mask"]], memory["enc"][~memory["mask"]])
+        # channel-major features: channel c of cell k is column c * cells + k; change cell 1 of frame 4
+        bumped = f.clone()
+        bumped[:, 4, 1::3] += 1.0
+        slots = model.encode(bumped, m)["enc"].view(6, 12, 3, 16)
+        before = memory["enc"].view(6, 12, 3, 16)
+        assert torch.equal(slots[:, :4], before[:, :4])  # the encoder is causal
+        # frame 4's encoder state moved every slot of frame 4 alike; only cell 1's own term moved too
+        assert torch.allclose(slots[:, 4, 2] - slots[:, 4, 0], before[:, 4, 2] - before[:, 4, 0], atol=1e-6)
+        assert not torch.allclose(slots[:, 4, 1] - slots[:, 4, 0], before[:, 4, 1] - before[:, 4, 0], atol=1e-3)
+        assert not torch.equal(model(bumped, m, x), model(f, m, x))

@@ -26,6 +26,7 @@ ARCH_NAMES = {
     "meanpool": "Mean-pool",
     "seq2seq": "Seq2seq state injection",
     "attention": "Attention (ours)",
+    "cellattention": "Cell attention (ours)",
 }
 
 

@@ -1,6 +1,6 @@
 """Video-to-command sequence models over per-frame CNN features, with greedy and beam-search decoding.
 
-Four architectures share one decoder interface (``encode`` → ``init_state`` → ``step``):
+Five architectures share one decoder interface (``encode`` → ``init_state`` → ``step``):
 
 - ``paper``: Nguyen et al. 2018. An encoder RNN reads the ``n`` frame features; at word step ``t``
   the decoder RNN's input is the encoder hidden state ``h_t`` (zeros once ``t >= n``: the encoder
@@ -12,6 +12,15 @@ Four architectures share one decoder interface (``encode`` → ``init_state`` �
   decoder's initial state; the decoder input is the previous word's embedding.
 - ``attention`` (ours): seq2seq plus additive (Bahdanau) temporal attention over the encoder
   states of the real frames; the context vector joins the decoder input and the output layer.
+- ``cellattention`` (ours): spatio-temporal attention for grid features (``cells > 1``). Each
+  (frame, cell) pair gets a memory slot: the encoder RNN's state after that frame plus a linear
+  map of the cell's own vector and a learned embedding of the cell's position, so the decoder's
+  additive attention ranges over ``n × cells`` slots (270 for 30 frames of a 3×3 grid) and can pick
+  the cell where the hand meets the object (``attention`` only sees a frame's cells flattened).
+  Shapes: cell vectors ``u`` ``(B, n, cells, P)`` (``P = proj``, or the channels per cell without
+  a projection) feed the encoder RNN flattened, ``(B, n, cells * P)`` → states ``h`` ``(B, n, H)``;
+  slot ``(t, k) = h_t + W (u_tk + pos_k)`` ``(B, n * cells, H)``, masked where frame ``t`` is padding.
+  With ``cells = 1`` it is ``attention`` with one extra term per frame.
 
 Shapes: features ``(B, n, D)`` float32, frame mask ``(B, n)`` bool (real frames first),
 tokens ``(B, L)`` int64 vocabulary ids. Every parameter starts uniform in [-0.1, 0.1] (paper).
@@ -25,7 +34,7 @@ import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-ARCHS: tuple[str, ...] = ("paper", "meanpool", "seq2seq", "attention")
+ARCHS: tuple[str, ...] = ("paper", "meanpool", "seq2seq", "attention", "cellattention")
 RNNS: tuple[str, ...] = ("lstm", "gru")
 PAD_ID, BOS_ID, EOC_ID = 0, 1, 2
 """Special ids, as in :class:`v2c_common.vocabulary.Vocabulary`."""
@@ -103,16 +112,21 @@ class Captioner(nn.Module):
         self.embedding = nn.Embedding(cfg.vocab_size, e)
         if cfg.proj:
             self.cell_proj = nn.Linear(cfg.feature_dim // cfg.cells, cfg.proj)
-        dec_in = {"paper": h + e, "meanpool": d + e, "seq2seq": e, "attention": h + e}[cfg.arch]
+        attends = cfg.arch in ("attention", "cellattention")
+        dec_in = {"paper": h + e, "meanpool": d + e, "seq2seq": e}.get(cfg.arch, h + e)
         self.decoder = cell_cls(dec_in, h)
         if cfg.arch != "meanpool":
             self.encoder = rnn_cls(d, h, batch_first=True)
-        if cfg.arch == "attention":
+        if cfg.arch == "cellattention":
+            width = cfg.proj or cfg.feature_dim // cfg.cells  # values per cell
+            self.cell_pos = nn.Parameter(torch.empty(cfg.cells, width))
+            self.cell_mem = nn.Linear(width, h)
+        if attends:
             self.att_key = nn.Linear(h, h, bias=False)
             self.att_query = nn.Linear(h, h)
             self.att_v = nn.Linear(h, 1, bias=False)
         self.dropout = nn.Dropout(cfg.dropout)
-        self.out = nn.Linear(2 * h if cfg.arch == "attention" else h, cfg.vocab_size)
+        self.out = nn.Linear(2 * h if attends else h, cfg.vocab_size)
         for p in self.parameters():
             nn.init.uniform_(p, -cfg.init_range, cfg.init_range)
         n_state = 2 if cfg.rnn == "lstm" else 1
@@ -137,10 +151,11 @@ class Captioner(nn.Module):
             mean = (feats * maskf[..., None]).sum(1, keepdim=True) / maskf.sum(1)[:, None, None]
             feats = (feats - mean) * maskf[..., None]
         feats = self.dropout(feats)
+        b, n, _ = feats.shape
+        cells = feats.view(b, n, -1, self.cfg.cells).transpose(2, 3)  # (B, n, cells, channels)
         if self.cfg.proj:
-            b, n, _ = feats.shape
-            cells = feats.view(b, n, -1, self.cfg.cells).transpose(2, 3)  # (B, n, cells, channels)
-            feats = F.relu(self.cell_proj(cells)).flatten(2)
+            cells = F.relu(self.cell_proj(cells))  # (B, n, cells, proj)
+            feats = cells.flatten(2)
         if self.cfg.arch == "meanpool":
             return {"pooled": (feats * maskf[..., None]).sum(1) / maskf.sum(1, keepdim=True)}
         if self.cfg.arch == "paper":
@@ -154,11 +169,16 @@ class Captioner(nn.Module):
         memory = {f"state{i}": s[0] for i, s in enumerate(last)}
         if self.cfg.arch == "attention":
             memory |= {"enc": out, "keys": self.att_key(out), "mask": mask}
+        elif self.cfg.arch == "cellattention":
+            # slot (t, k) = frame t's encoder state + cell k's own vector and position: (B, n * cells, H)
+            slots = (out[:, :, None] + self.cell_mem(cells + self.cell_pos)).flatten(1, 2)
+            slot_mask = mask[:, :, None].expand(-1, -1, self.cfg.cells).flatten(1)  # (B, n * cells)
+            memory |= {"enc": slots, "keys": self.att_key(slots), "mask": slot_mask}
         return memory
 
     def init_state(self, memory: Memory) -> State:
         """The decoder's first state ``(B, hidden)`` per component."""
-        if self.cfg.arch in ("seq2seq", "attention"):
+        if self.cfg.arch in ("seq2seq", "attention", "cellattention"):
             return tuple(memory[f"state{i}"] for i in range(len(self.state0)))
         b = next(iter(memory.values())).shape[0]
         return tuple(s.expand(b, -1).contiguous() for s in self.state0)
@@ -174,7 +194,7 @@ class Captioner(nn.Module):
             x = torch.cat([vis, emb], dim=-1)
         elif arch == "meanpool":
             x = torch.cat([memory["pooled"], emb], dim=-1)
-        elif arch == "attention":
+        elif arch in ("attention", "cellattention"):
             score = self.att_v(torch.tanh(memory["keys"] + self.att_query(state[0])[:, None])).squeeze(-1)
             weights = score.masked_fill(~memory["mask"], float("-inf")).softmax(-1)
             context = torch.bmm(weights[:, None], memory["enc"]).squeeze(1)
@@ -184,7 +204,7 @@ class Captioner(nn.Module):
         new = self.decoder(x, state if self.cfg.rnn == "lstm" else state[0])
         new = new if isinstance(new, tuple) else (new,)
         top = self.dropout(new[0])
-        if arch == "attention":
+        if arch in ("attention", "cellattention"):
             top = torch.cat([top, context], dim=-1)
         return self.out(top), new
 
