@@ -344,7 +344,7 @@ def test_the_reach_judge_takes_a_box_side_grasp_on_any_vertical_face() -> None:
 def test_a_hand_holding_something_else_puts_it_back_before_it_takes_the_next(robot: KinematicModel) -> None:
     """'take cup' then 'pour milk to cup' (the demo's mistranslated first clip): the right hand
     places the cup back where it stood, then takes the milk box and pours; it never opens over
-    the table with the cup still in it."""
+    the table with the cup still in it, and rises clear of the cup before it moves on."""
     objects = kitchen()
     plant = KinematicPlant(robot, objects)
     ex = Executor(robot, plant, CONFIG)
@@ -353,11 +353,13 @@ def test_a_hand_holding_something_else_puts_it_back_before_it_takes_the_next(rob
     while ex.busy and plant.time < 30:
         ex.tick()
     assert ex.submit("righthand pour milk to cup").state == "idle"
-    phases: list[str] = []
+    steps: list[str] = []
     while ex.busy and plant.time < 90:
         status = ex.tick()
-        if status.primitive and (not phases or phases[-1] != status.primitive.split("/")[0]):
-            phases.append(status.primitive.split("/")[0])
+        if status.primitive and (not steps or steps[-1] != status.primitive):
+            steps.append(status.primitive)
     assert [h.result for h in ex.history] == ["ok", "ok"], ex.history
-    assert phases == ["place", "take", "pour"]
+    assert list(dict.fromkeys(s.split("/")[0] for s in steps)) == ["place", "take", "pour"]
+    # the hand that let the cup go beside it rises clear before it travels to the milk box
+    assert steps[steps.index("place/withdraw") + 1 :][:3] == ["take", "take/open", "take/rise"], steps
     assert ex.view.held["right"].name == "milk box"

@@ -545,8 +545,8 @@ class Primitive:
 
 
 class Reach(Primitive):
-    """Bring the hand(s) above the pre-grasp pose (so the hand does not sweep the table), down to
-    it, then onto the object's grasp frame."""
+    """Bring the hand(s) above the pre-grasp pose (so the hand does not sweep the table; a hand
+    lower than that rises straight up first), down to it, then onto the object's grasp frame."""
 
     name = "reach"
 
@@ -570,7 +570,13 @@ class Reach(Primitive):
                     g.translation = np.array([g.translation[0], g.translation[1], max(g.translation[2], floor)])
         pre = {s: pin.SE3(g.rotation, g.translation - c.pregrasp * g.rotation[:, 2]) for s, g in grasps.items()}
         above = {s: offset(p, [0.0, 0.0, c.lift]) for s, p in pre.items()}
+        rise = {}  # a hand below the height it travels at goes straight up first: it may have just
+        for s, a in above.items():  # let go of an object beside it, and would sweep across its top
+            now = view.hand_pose[s]
+            if now.translation[2] < a.translation[2] - c.via_tolerance:
+                rise[s] = offset(now, [0.0, 0.0, a.translation[2] - now.translation[2]])
         return [
+            *([Move("rise", lambda v: rise, c, via=True)] if rise else []),
             Move("above", lambda v: above, c, via=True),
             Move("pre-grasp", lambda v: pre, c, via=True),
             Move("grasp", lambda v: grasps, c),
