@@ -58,9 +58,10 @@ class SceneConfig:
         required: catalog names that must be in the scene (e.g. a command's object and target).
         candidates: catalog names to draw the rest from (all of the catalog when empty).
         max_large: at most this many large objects (see ``is_large``) besides required ones.
-        num_distractors: plain blocks placed among the objects (at most: with a task layout, a
-            ``required_y`` or ``required_gap``, one that finds no room is left out, and an
-            object other than the required ones that finds none gives way to a smaller one).
+        num_distractors: plain blocks placed among the objects. With a task layout (a
+            ``required_y``, or a ``required_gap`` above ``gap``) a block that finds no room is
+            left out, and an object other than the required ones that finds none gives way to a
+            smaller one.
         table_distance: pelvis to the table's near edge along +x (m).
         reach_x: x range of object centres (m, world).
         reach_y: y range of object centres (m, world).
