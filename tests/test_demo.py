@@ -183,3 +183,13 @@ def test_watch_and_act_tables_and_classifies() -> None:
     table = summarise([a, b, c])
     assert "| single command | 2 | 2/2 (100%) | 1/2 (50%) | 1/2 (50%) | 0 / 1 / 0 |" in table
     assert "| 2–4-step tasks | 1 | 0/1 (0%) | 1/1 (100%) | 0/1 (0%) | 1 / 0 / 0 |" in table
+
+
+def test_the_executor_table_is_set_for_the_tasks_objects_and_hand() -> None:
+    from v2c_bringup.tasks import TASKS, executor_objects
+
+    assert executor_objects(TASKS["pour-milk"]) == (("milk box", "cup"), "right")
+    assert executor_objects(TASKS["move-apple"]) == (("apple",), "left")
+    assert executor_objects(("bothhand take tray", "bothhand place tray")) == (("tray",), "both")
+    objects, side = executor_objects(TASKS["serve-milk"])  # right and left hand: anywhere
+    assert side == "" and set(objects) == {"milk box", "bowl", "apple"}

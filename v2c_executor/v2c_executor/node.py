@@ -1,10 +1,10 @@
 """Executor node: commands in, the simulated humanoid acting, its head camera and state out
 (thin over :mod:`v2c_executor.executor`).
 
-Owns a v2c_sim scene (table, ``num_objects`` objects, robot; ``seed``; ``objects``: catalog names,
-comma-separated, the scene must hold, placed on the ``objects_side`` hand's side of the table,
-``right``, ``left`` or ``both``, when given, with ``objects_gap`` m of room around each) and drives its robot through the executor
-core at ``control_rate`` Hz of simulated time, ``loop_period`` s of simulated time per timer tick
+Owns a v2c_sim scene (table, ``num_objects`` objects, robot; ``seed``). ``objects``: catalog names,
+comma-separated, the scene must hold; when ``objects_side`` (``right``, ``left`` or ``both``) is
+given they stand on that hand's side of the table, with ``objects_gap`` m of room around each. It
+drives its robot through the executor core at ``control_rate`` Hz of simulated time, ``loop_period`` s of simulated time per timer tick
 (the simulation runs as fast as the machine allows, at most in real time).
 
 Subscribes ``/v2c/command`` (std_msgs/String; each one is parsed, mapped and queued, or refused
