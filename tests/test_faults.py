@@ -5,11 +5,13 @@ stays still: tests/test_executor_node.py.)"""
 
 from __future__ import annotations
 
+import time
 from collections import Counter
 from pathlib import Path
 
 import cv2
 import numpy as np
+import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -117,21 +119,24 @@ def test_executor_killed_while_running_comes_back_standing_with_an_empty_queue(s
     assert probe.spin_until(lambda: pub.get_subscription_count() > 0, 30)
     trace = lambda: [(v["state"], v["queued"], v.get("command"), v.get("reason")) for v in map(status_values, statuses)]  # noqa: E731
 
-    def answered(text: str) -> str:
-        """The executor's first answer to ``text``: running, idle (queued) or refused."""
+    def outcome(text: str) -> str:
+        """How ``text`` started: running, refused, or failed (e.g. blocked at once), else ""."""
         for v in map(status_values, statuses):
-            if v.get("command") == text and v["state"] in ("running", "idle", "refused"):
+            if v.get("command") == text and v["state"] in ("running", "refused", "failed"):
                 return v["state"]
         return ""
 
-    # vision and the executor's perception can differ by an object for a frame: the first command
-    # is one the executor accepts, the second is queued behind it
+    # vision and the executor's perception can differ by an object for a frame, and a reach into
+    # clutter is refused or fails before moving (blocked): the first command is one the robot
+    # starts to carry out, the second is queued behind it
     for name in names:
         first = f"righthand reach {name}"
         pub.publish(String(data=first))
-        assert probe.spin_until(lambda: answered(first) != "", 30), trace()  # noqa: B023
-        if answered(first) != "refused":
+        assert probe.spin_until(lambda: outcome(first) != "", 60), trace()  # noqa: B023
+        if outcome(first) == "running":
             break
+    else:
+        pytest.fail(f"the executor started none of the reaches: {trace()}")
     pub.publish(String(data=f"lefthand reach {names[-1] if names[-1] != name else names[0]}"))
 
     def running_with_queue() -> bool:
@@ -140,15 +145,19 @@ def test_executor_killed_while_running_comes_back_standing_with_an_empty_queue(s
     assert probe.spin_until(running_with_queue, 60), trace()
     assert probe.spin_until(lambda: np.max(np.abs(np.array(joints[-1].position) - standing)) > 0.01, 30)
     executor.kill()
+    killed = time.time()
     statuses.clear()
     joints.clear()
 
     again = start_node("v2c_executor", "executor", *params)
     assert again.wait_for_output("executor ready", 120), again.output()
-    assert probe.spin_until(lambda: len(joints) >= 50 and len(statuses) >= 3, 60), again.output()
-    values = [status_values(s) for s in statuses]
+    # a status the dead executor published just before the kill may still arrive: keep the new one's
+    after = lambda: [s for s in statuses if s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec > killed]  # noqa: E731
+    assert probe.spin_until(lambda: len(joints) >= 50 and len(after()) >= 3, 60), again.output()
+    joints_after = [j for j in joints if j.header.stamp.sec + 1e-9 * j.header.stamp.nanosec > killed]
+    values = [status_values(s) for s in after()]
     assert all(v["state"] == "idle" and v["queued"] == "0" for v in values), values
     assert not any(v.get("command") for v in values), values
-    q = np.array([j.position for j in joints])
+    q = np.array([j.position for j in joints_after])
     assert np.max(np.abs(q[0] - standing)) < 1e-3, "the new executor did not start from the standing pose"
     assert np.max(np.abs(q - q[0])) < 2e-3, "the robot moved after the restart"
