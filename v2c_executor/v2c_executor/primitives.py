@@ -411,8 +411,8 @@ def best_grasp(
     min_clearance: float = -np.inf,
 ) -> pin.SE3:
     """The side grasp among :func:`grasp_approaches` whose swept hand region keeps clearest of the
-    other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), its frame
-    raised to at least ``floor`` (m, world z).
+    other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), among those
+    at least ``min_clearance`` clear, its frame raised to at least ``floor`` (m, world z).
 
     Raises:
         PrimitiveFailed: every approach sweeps the hand closer than ``min_clearance`` (m; negative:
@@ -425,14 +425,15 @@ def best_grasp(
         g.translation = np.array([g.translation[0], g.translation[1], max(g.translation[2], floor)])
         clearance = hand_clearance(g, others)
         scored.append((min(clearance, CLEARANCE_WANTED) + pref, clearance, g))
-    _, clearance, grasp = max(scored, key=lambda s: s[0])
-    if clearance < min_clearance:
+    clear = [sg for sg in scored if sg[1] >= min_clearance]
+    if not clear:
+        _, clearance, grasp = max(scored, key=lambda sg: sg[1])
         blocker = min(others, key=lambda o: hand_clearance(grasp, [o]))
         raise PrimitiveFailed(
             f"blocked: every {side} hand approach to the {obj.name} sweeps through the {blocker.name} "
             f"({-clearance:.3f} m overlap)"
         )
-    return grasp
+    return max(clear, key=lambda sg: sg[0])[2]
 
 
 def bimanual_grasps(obj: DetectedObject) -> dict[str, pin.SE3]:
