@@ -73,9 +73,16 @@ def test_translator_killed_mid_stream_restarts_and_the_next_clips_are_translated
     restarted = start_node("v2c_translator", "translator")
     assert restarted.wait_for_output("translator ready", 120), restarted.output()
     assert first.proc.wait(120) == 0, first.output()  # the first stream went on without a translator
-    assert probe.spin_until(lambda: any(status_values(s)["message"] == "ready" for s in statuses), 30)
+    # the new translator may have caught the first stream's last clips: wait until it has reported
+    # every clip it received (two heartbeats in a row, a second apart, say it is not busy), so
+    # none of them arrives later
+    ended = len(statuses)
+    idle = lambda: [status_values(s).get("busy") for s in statuses[ended:]][-2:] == ["False", "False"]  # noqa: E731
+    assert probe.spin_until(idle, 60), [status_values(s) for s in statuses]
+    caught = _reports(statuses)
+    assert all(r["clip"].startswith("a_") for r in caught), caught
+    n_mid = n_old + sum(r["outcome"] == "translated" for r in caught)
     statuses.clear()
-    n_mid = len(commands)  # clips of the first stream the new translator caught the end of
     second = start_node("v2c_translator", "video_publisher", str(ds), "--split", "val", *stream)
     assert probe.spin_until(lambda: len(_reports(statuses)) >= 4, 120), (restarted.output(), second.output())
     assert second.proc.wait(60) == 0, second.output()
@@ -83,7 +90,7 @@ def test_translator_killed_mid_stream_restarts_and_the_next_clips_are_translated
     assert [(r["clip"], r["outcome"], int(r["frames"])) for r in after] == [
         (f"b_{c}", "translated", PER_CLIP) for c in range(4)
     ]
-    assert probe.spin_until(lambda: len(commands) - n_mid >= 4, 30)
+    assert probe.spin_until(lambda: len(commands) - n_mid >= 4, 30), [c.data for c in commands]
     assert len(commands) - n_mid == 4, [c.data for c in commands]
 
     logged = [

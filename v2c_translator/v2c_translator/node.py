@@ -11,7 +11,8 @@ frames, dropped, lost, bad_frames, latency_ms, command, confidence, ...). Bad im
 and reported, never fatal; frames dropped from the full CNN queue and frames DDS reports lost on
 the way are counted per clip; a missing or corrupt model stops the node at start with a one-line
 error (exit code 2).
-A status with message ``ready`` and the running totals is published once a second.
+A status with message ``ready``, the running totals and ``busy`` (a clip is open, queued or being
+translated) is published once a second.
 """
 
 from __future__ import annotations
@@ -313,7 +314,9 @@ class TranslatorNode(Node):
     def _publish_heartbeat(self) -> None:
         s = self.pipeline.snapshot()
         level = WARN if (s.dropped or s.bad or s.lost) else OK
-        values = {**self._totals(), "open_clip_frames": self.segmenter.open_frames}
+        open_frames = self.segmenter.open_frames
+        busy = bool(open_frames) or not self.pipeline.idle()  # a clip is open, queued or being translated
+        values = {**self._totals(), "open_clip_frames": open_frames, "busy": busy}
         self.status_pub.publish(make_status(self, NODE_NAME, "ready", values, level))
 
     def close(self) -> None:
