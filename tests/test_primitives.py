@@ -280,6 +280,21 @@ def test_a_held_object_that_perception_lost_is_still_the_one_used(robot: Kinemat
     assert [h.result for h in ex.history] == ["ok", "ok"], [(h.command, h.reason) for h in ex.history]
 
 
+def test_the_object_named_is_taken_before_another_that_answers_to_the_word(robot: KinematicModel) -> None:
+    """``take cup`` with a cup on the right and a mug (which answers to "cup" too) nearer the
+    right shoulder: the right hand takes the cup, not the mug across the table (a physical run
+    of seed 3006 carried the right hand over to the mug and reported the take done); with the
+    cup gone from view, the mug."""
+    cup = detected("cup", (0.62, -0.38), (0.08, 0.08, 0.095), 3, "grasp contain")
+    mug = detected("mug", (0.42, -0.05), (0.09, 0.09, 0.1), 9, "grasp contain")
+    ex, _ = run(robot, ["righthand take cup"], [cup, mug])
+    assert [h.result for h in ex.history] == ["ok"], [(h.command, h.reason) for h in ex.history]
+    assert ex.view.held["right"].name == "cup"
+    ex, _ = run(robot, ["righthand take cup"], [mug])
+    assert [h.result for h in ex.history] == ["ok"], [(h.command, h.reason) for h in ex.history]
+    assert ex.view.held["right"].name == "mug"
+
+
 def test_a_take_whose_every_approach_is_blocked_fails_before_the_robot_moves(robot: KinematicModel) -> None:
     """An orange hemmed in by boxes on every side a right hand could come from: the take fails at
     once, naming a neighbour in the way, and the joints never move (a palm driven into the

@@ -237,12 +237,17 @@ class Executor:
         return obj, target
 
     def _seen(self, names: tuple[str, ...], words: str, sides: tuple[str, ...]) -> str:
+        """The object the words mean: one a hand holds; else the seen object named exactly by
+        the words (``cup``: the cup, though a mug answers to it too); else, among those the words
+        may mean, the nearest to the acting shoulder."""
         held = [h.name for h in self.view.held.values() if h.name in names]
         if held:
             return held[0]
         seen = [n for n in names if n in self.objects]
         if not seen:
             raise Refusal(f"no {words} seen" + (f" (looked for {', '.join(names)})" if len(names) > 1 else ""))
+        if words in seen:
+            return words
         hand = self._shoulder(sides[0])
         return min(seen, key=lambda n: float(np.linalg.norm(np.asarray(self.objects[n].position) - hand)))
 
