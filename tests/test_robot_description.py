@@ -3,6 +3,8 @@ Pinocchio, and the kitchen object catalog."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pinocchio as pin
 import pybullet as pb
@@ -25,12 +27,27 @@ def bullet():
     world.close()
 
 
+NUMBER = re.compile(r"-?\d+(?:\.\d*)?(?:e[-+]?\d+)?")
+
+
+def same_urdf(a: str, b: str) -> bool:
+    """The same text, numbers equal to 1e-9 relative: the inertias are products of small matrices,
+    which OpenBLAS computes with whichever kernels the CPU has, so their last digit varies by
+    machine."""
+    if NUMBER.split(a) != NUMBER.split(b):
+        return False
+    x, y = (np.array([float(n) for n in NUMBER.findall(t)]) for t in (a, b))
+    return x.shape == y.shape and bool(np.allclose(x, y, rtol=1e-9, atol=1e-15))
+
+
 def test_committed_urdfs_are_the_generated_ones():
-    assert H.urdf_path().read_text() == H.generate_urdf()
+    assert same_urdf(H.urdf_path().read_text(), H.generate_urdf()), "stale: run python -m robot_description.humanoid"
     texts = C.generate_urdfs()
     assert len(texts) == len(C.CATALOG) + 1
     for path, text in texts.items():
-        assert path.read_text() == text, f"{path.name} is stale: run python -m robot_description.catalog"
+        assert same_urdf(path.read_text(), text), f"{path.name} is stale: run python -m robot_description.catalog"
+    limit = 'upper="1.4"'
+    assert not same_urdf(limit, 'upper="1.4000001"') and not same_urdf(limit, 'lower="1.4"')
 
 
 def test_dof_counts_and_groups():

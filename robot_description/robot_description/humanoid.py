@@ -113,8 +113,11 @@ FINGER_VELOCITY = 3.0
 
 LEG_LIMITS = ((-0.8, 0.8), (-0.35, 0.8), (-2.0, 0.6), (0.0, 2.3), (-1.2, 0.8), (-0.4, 0.4))
 """Left leg limits (rad); the right leg mirrors roll and yaw (negated, swapped)."""
-ARM_LIMITS = ((-3.1, 1.2), (-0.3, 3.0), (-2.5, 2.5), (-2.4, 0.0), (-2.5, 2.5), (-1.4, 1.4), (-1.0, 1.0))
-"""Left arm limits (rad); the right arm mirrors roll and yaw."""
+ARM_LIMITS = ((-3.1, 1.2), (-0.3, 3.0), (-2.5, 2.5), (-2.4, 0.0), (-2.5, 2.5), (-1.4, 1.4), (-1.4, 1.4))
+"""Left arm limits (rad); the right arm mirrors roll and yaw. The wrist roll (about x: it bends
+the hand towards the palm and back) reaches ±1.4 rad (80°) as a human wrist's flexion and
+extension do: at ±1.0 a side grasp of a cup near the body's middle saturated it and the QP
+stopped the hand 11 cm short."""
 WAIST_LIMITS = ((-0.5, 0.5), (-1.5, 1.5))
 NECK_LIMITS = ((-1.3, 1.3), (-0.5, 1.0))
 

@@ -620,7 +620,7 @@
     <child link="left_palm"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1.0 0 0"/>
-    <limit lower="-1.0" upper="1.0" effort="27.0" velocity="6.3"/>
+    <limit lower="-1.4" upper="1.4" effort="27.0" velocity="6.3"/>
   </joint>
   <joint name="left_grasp_joint" type="fixed">
     <parent link="left_palm"/>
@@ -749,7 +749,7 @@
     <child link="right_palm"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
     <axis xyz="1.0 0 0"/>
-    <limit lower="-1.0" upper="1.0" effort="27.0" velocity="6.3"/>
+    <limit lower="-1.4" upper="1.4" effort="27.0" velocity="6.3"/>
   </joint>
   <joint name="right_grasp_joint" type="fixed">
     <parent link="right_palm"/>
