@@ -5,10 +5,11 @@ then standing still, bimanual grasps, and the minimum-jerk profile."""
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 from v2c_executor.executor import Executor, ExecutorConfig, KinematicPlant
-from v2c_executor.primitives import PrimitiveConfig, min_jerk
+from v2c_executor.primitives import PrimitiveConfig, interpolate, interpolate_about, min_jerk
 from v2c_executor.robots import default_spec
 from v2c_executor.wbc.controller import WbcConfig
 from v2c_executor.wbc.model import KinematicModel
@@ -84,6 +85,23 @@ def test_min_jerk_profile() -> None:
     eps = 1e-4
     assert (min_jerk(eps) - min_jerk(0.0)) / eps < 1e-6, "zero start velocity"
     assert np.all(np.diff([min_jerk(t) for t in np.linspace(0, 1, 50)]) >= 0)
+
+
+def test_a_turn_about_a_pivot_keeps_the_pivot_still_and_ends_at_the_goal() -> None:
+    """Pour's tilt: the held container's top centre (the pivot) stays where it is all the way,
+    as it would not along a straight line, and the last pose is the goal, rise included."""
+    rng = np.random.default_rng(0)
+    a = pin.SE3(pin.exp3(rng.normal(size=3)), np.array([0.5, -0.2, 1.1]))
+    pivot = np.array([0.55, -0.1, 1.2])
+    turn = pin.exp3(np.array([-0.9, 1.6, 0.0]))
+    b = pin.SE3(turn @ a.rotation, pivot + turn @ (a.translation - pivot))
+    top = a.actInv(pivot)  # the pivot in the hand's frame
+    for s in np.linspace(0.0, 1.0, 11):
+        assert np.allclose(interpolate_about(a, b, pivot, s).act(top), pivot, atol=1e-9)
+    assert max(np.linalg.norm(interpolate(a, b, s).act(top) - pivot) for s in np.linspace(0, 1, 11)) > 0.02
+    risen = pin.SE3(b.rotation, b.translation + np.array([0.0, 0.0, 0.03]))
+    end = interpolate_about(a, risen, pivot, 1.0)
+    assert np.allclose(end.translation, risen.translation) and np.allclose(end.rotation, risen.rotation)
 
 
 def test_take_reaches_grasps_and_lifts(robot: KinematicModel) -> None:

@@ -46,9 +46,14 @@ class PrimitiveConfig:
             servos' lag closes and it stands there (s).
         grasp_synergy: synergy of a closed grasp (0 open .. 1 closed).
         pour_angle: tilt of a held container when pouring (rad).
+        pour_tilt_time: time to tilt it, and to tilt it back (s); tilted faster, it flung the
+            contents out.
         pour_dwell: time the container stays tilted (s).
         pour_height: clearance of the untilted container's bottom above the target's opening,
             with the container's top centre over the opening's centre (m).
+        pour_lead: how far the container's top centre stays back from over the opening's centre,
+            against the way its mouth points once tilted (m): the contents slide out along the
+            tilted container and land that much farther out.
         hold_time: how long ``hold`` keeps the object steady (s).
         stir_radius: radius of stirring circles (m); stir_turns circles at stir_period (s) each.
         cut_stroke: half length of a sawing stroke (m); cut_strokes strokes.
@@ -77,8 +82,10 @@ class PrimitiveConfig:
     place_settle: float = 0.4
     grasp_synergy: float = 0.9
     pour_angle: float = 1.9
+    pour_tilt_time: float = 3.0
     pour_dwell: float = 2.0
     pour_height: float = 0.03
+    pour_lead: float = 0.05
     hold_time: float = 2.0
     stir_radius: float = 0.025
     stir_turns: int = 3
@@ -147,6 +154,18 @@ def interpolate(a: pin.SE3, b: pin.SE3, s: float) -> pin.SE3:
     return pin.SE3(rot, (1 - s) * a.translation + s * b.translation)
 
 
+def interpolate_about(a: pin.SE3, b: pin.SE3, pivot: np.ndarray, s: float) -> pin.SE3:
+    """Pose a fraction s of the way from a to b turning about a fixed world point ``pivot`` (m):
+    what the hand holds turns about that point (a container about its rim) instead of swinging
+    along the chord. Any part of b's position that the rotation about ``pivot`` does not explain
+    is added in proportion, so s = 1 gives b."""
+    turn = b.rotation @ a.rotation.T
+    part = pin.exp3(s * pin.log3(turn))
+    arm = a.translation - pivot
+    residual = b.translation - (pivot + turn @ arm)
+    return pin.SE3(part @ a.rotation, pivot + part @ arm + s * residual)
+
+
 def pose_error(a: pin.SE3, b: pin.SE3) -> tuple[float, float]:
     """(position distance (m), rotation angle (rad)) between two poses."""
     return float(np.linalg.norm(a.translation - b.translation)), float(
@@ -180,7 +199,8 @@ class Move(Phase):
     """Move hands from where they are to goal poses along minimum-jerk paths, then wait (up to
     ``settle``) until they are within tolerance; fail with the remaining distance otherwise.
     A guarded move (by default a via move, through free space) fails as a collision as soon as
-    a moving hand feels more than ``collision_force``."""
+    a moving hand feels more than ``collision_force``. With a ``pivot`` (world point, m) the hands
+    turn about it (:func:`interpolate_about`) instead of moving along straight lines."""
 
     def __init__(
         self,
@@ -190,6 +210,7 @@ class Move(Phase):
         duration: float | None = None,
         via: bool = False,
         guard: bool | None = None,
+        pivot: np.ndarray | None = None,
     ) -> None:
         self.label = label
         self.goal = goal
@@ -197,6 +218,7 @@ class Move(Phase):
         self.fixed_duration = duration
         self.tolerance = config.via_tolerance if via else config.position_tolerance
         self.guard = via if guard is None else guard
+        self.pivot = None if pivot is None else np.asarray(pivot, float)
 
     def begin(self, view: WorldView, targets: Targets) -> None:
         super().begin(view, targets)
@@ -216,7 +238,10 @@ class Move(Phase):
                 )
         s = min_jerk(t / self.duration)
         for side, end in self.ends.items():
-            targets.hands[side] = interpolate(self.starts[side], end, s)
+            start = self.starts[side]
+            targets.hands[side] = (
+                interpolate(start, end, s) if self.pivot is None else interpolate_about(start, end, self.pivot, s)
+            )
         if t < self.duration:
             return False
         errors = {side: pose_error(view.hand_pose[side], end) for side, end in self.ends.items()}
@@ -727,9 +752,10 @@ class Place(Carry):
 
 
 class Pour(Primitive):
-    """Bring the held container's opening above the target's opening, tilt it by ``pour_angle``
-    about the horizontal axis across the way to the target, keep it tilted ``pour_dwell``
-    (until it has emptied), tilt back."""
+    """Bring the held container's top above the target's opening (``pour_lead`` short of its
+    centre, ``pour_height`` above its rim), turn it about its top by ``pour_angle`` about the
+    horizontal axis across the way to the target over ``pour_tilt_time``, keep it tilted
+    ``pour_dwell`` (until it has emptied), turn it back while rising ``pour_height``."""
 
     name = "pour"
 
@@ -745,28 +771,34 @@ class Pour(Primitive):
         half = _half_height(view, self.obj)
         spout_offset = obj_now.rotation[:, 2] * half
         # the container's top centre (the pivot of the tilt) over the target's opening, high
-        # enough that the untilted container's bottom clears the opening by pour_height: the
-        # tilt then only raises the container, which never dips into the target
-        goal_spout = opening(tgt) + np.array([0.0, 0.0, 2.0 * half + c.pour_height])
+        # enough that the untilted container's bottom clears the target's rim by pour_height
+        # (the opening's own point lies below the rim, inside): the tilt then only raises the
+        # container, which never dips into the target
+        rim = max(float(opening(tgt)[2]), float(top(tgt)[2]))
+        goal_spout = np.array([*opening(tgt)[:2], rim + 2.0 * half + c.pour_height])
         toward = goal_spout[:2] - hand.translation[:2]
         toward = toward / (np.linalg.norm(toward) + 1e-9)
         # tilt axis: horizontal, perpendicular to the direction from the hand to the target
         axis = np.array([-toward[1], toward[0], 0.0])
         tilt = pin.exp3(-c.pour_angle * axis)
+        # the contents leave the tilted mouth sliding along the container and land farther out
+        # along its axis: the pivot stays back from the target's centre by pour_lead
+        mouth = _horizontal(tilt @ obj_now.rotation[:, 2])
+        goal_spout = goal_spout - c.pour_lead * mouth
         above = goal_spout - spout_offset
         over = _hand_for_object_at(held, hand, above)
 
-        def tilted(v: WorldView) -> dict[str, pin.SE3]:
-            # rotate the hand about the container's top (the spout stays over the target)
-            pivot = above + spout_offset
-            rot = tilt @ over.rotation
-            return {side: pin.SE3(rot, pivot + tilt @ (over.translation - pivot))}
-
+        # the container turns about its top centre (the spout stays over the target) both ways:
+        # along a straight line its body swung out and dipped, flinging the particles wide and
+        # knocking the target's rim on the way back
+        pivot = above + spout_offset
+        poured = pin.SE3(tilt @ over.rotation, pivot + tilt @ (over.translation - pivot))
+        clear = offset(over, [0.0, 0.0, c.pour_height])  # rising as it turns back, clear of the rim
         return [
             Move("over target", lambda v: {side: over}, c, via=True),
-            Move("tilt", tilted, c, duration=1.5, via=True),
+            Move("tilt", lambda v: {side: poured}, c, duration=c.pour_tilt_time, via=True, pivot=pivot),
             Wait("pouring", c.pour_dwell),
-            Move("untilt", lambda v: {side: over}, c, duration=1.5, via=True),
+            Move("untilt", lambda v: {side: clear}, c, duration=c.pour_tilt_time, via=True, pivot=pivot),
         ]
 
 
