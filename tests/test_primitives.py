@@ -85,6 +85,9 @@ def test_min_jerk_profile() -> None:
     eps = 1e-4
     assert (min_jerk(eps) - min_jerk(0.0)) / eps < 1e-6, "zero start velocity"
     assert np.all(np.diff([min_jerk(t) for t in np.linspace(0, 1, 50)]) >= 0)
+    # the polynomial rounds above 1 just short of τ = 1: a hand opening from 0.9 was then
+    # commanded a synergy of -2e-16, which the plant rejects (it stopped a physical pour run)
+    assert max(min_jerk(t) for t in np.linspace(0.99, 1.0, 200001)) <= 1.0
 
 
 def test_a_turn_about_a_pivot_keeps_the_pivot_still_and_ends_at_the_goal() -> None:

@@ -145,7 +145,7 @@ class Targets:
 def min_jerk(tau: float) -> float:
     """Minimum-jerk profile s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ for τ clipped to [0, 1]."""
     t = min(max(tau, 0.0), 1.0)
-    return t**3 * (10 - 15 * t + 6 * t * t)
+    return min(t**3 * (10 - 15 * t + 6 * t * t), 1.0)  # rounding can put it a hair above 1
 
 
 def interpolate(a: pin.SE3, b: pin.SE3, s: float) -> pin.SE3:
@@ -290,8 +290,8 @@ class Hand(Phase):
     def update(self, view: WorldView, targets: Targets) -> bool:
         t = view.time - self.t0
         s = min_jerk(t / self.duration)
-        for side, goal in self.target.items():
-            targets.synergy[side] = (1 - s) * self.start[side] + s * goal
+        for side, goal in self.target.items():  # clipped: rounding must not leave [0, 1]
+            targets.synergy[side] = min(max((1 - s) * self.start[side] + s * goal, 0.0), 1.0)
         if t < self.duration:
             return False
         if self.check_grasp:
