@@ -316,6 +316,30 @@ def test_the_object_named_is_taken_before_another_that_answers_to_the_word(robot
     assert ex.view.held["right"].name == "mug"
 
 
+def test_a_fault_inside_a_primitive_fails_its_command_and_the_executor_goes_on(robot: KinematicModel) -> None:
+    """An exception raised while a command runs (a bug, or the plant rejecting a target) ends
+    that command as failed with the error as its reason and drops the queue; the executor keeps
+    running and carries out the next command."""
+    plant = KinematicPlant(robot, kitchen())
+    ex = Executor(robot, plant, CONFIG)
+    ex.set_objects(kitchen())
+    ex.submit("righthand reach cup")
+    ex.submit("righthand take milk box")
+    ex.tick()
+
+    def broken(view: object, targets: object) -> None:
+        raise ValueError("synergy must be in [0, 1], got -2e-16")
+
+    ex.current[0].step = broken
+    assert ex.tick().state == "failed"
+    assert ex.history[-1].reason.startswith("reach: internal error: ValueError: synergy must be in [0, 1]")
+    assert not ex.busy and "1 queued command(s) dropped" in ex.history[-1].reason
+    ex.submit("righthand take milk box")
+    while ex.busy and plant.time < 30:
+        ex.tick()
+    assert ex.history[-1].result == "ok" and ex.view.held["right"].name == "milk box"
+
+
 def test_a_take_whose_every_approach_is_blocked_fails_before_the_robot_moves(robot: KinematicModel) -> None:
     """An orange hemmed in by boxes on every side a right hand could come from: the take fails at
     once, naming a neighbour in the way, and the joints never move (a palm driven into the

@@ -332,7 +332,11 @@ class Executor:
         force = getattr(self.plant, "hand_force", None)
         view.hand_force = {s: force(s) for s in self.robot.spec.grasp_frames} if force else {}
         prim = self.current[0]
-        prim.step(view, self.targets)
+        try:
+            prim.step(view, self.targets)
+        except Exception as e:  # a fault in a primitive fails its command; the executor goes on
+            self._finish(FAILED, f"{prim.name}: internal error: {type(e).__name__}: {e}")
+            return self.status
         done_steps = self.n_steps - len(self.current)
         if prim.status == FAILED:
             self._finish(FAILED, f"{prim.name}: {prim.reason}")
@@ -349,7 +353,10 @@ class Executor:
             (done_steps + prim.progress) / self.n_steps,
             queued=len(self.queue),
         )
-        self._control()
+        try:
+            self._control()
+        except Exception as e:  # e.g. the plant rejected a command: stop there, keep running
+            self._finish(FAILED, f"{prim.name}: internal error: {type(e).__name__}: {e}")
         return self.status
 
     def _finish(self, state: str, reason: str) -> None:
