@@ -49,8 +49,8 @@ class PrimitiveConfig:
         pour_tilt_time: time to tilt it, and to tilt it back (s); tilted faster, it flung the
             contents out.
         pour_dwell: time the container stays tilted (s).
-        pour_height: clearance of the untilted container's bottom above the target's opening,
-            with the container's top centre over the opening's centre (m).
+        pour_height: clearance of the untilted container's bottom above the target's rim before
+            it tilts, and how much it rises as it turns back (m).
         pour_lead: how far the container's top centre stays back from over the opening's centre,
             against the way its mouth points once tilted (m): the contents slide out along the
             tilted container and land that much farther out.
