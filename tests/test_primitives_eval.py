@@ -25,3 +25,4 @@ def test_one_reach_episode_is_judged_tabled_and_written(tmp_path: Path) -> None:
     assert "seeds 2001..2001" in table and "in progress" not in table
     assert "| reach | righthand | 1 | 1 |" in table
     assert main(["primitives", "--verbs", "fly"]) == 2
+    assert main(["primitives", "--verbs", "stir", "--hands", "bothhand"]) == 2  # a one-hand verb

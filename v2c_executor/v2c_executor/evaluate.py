@@ -21,7 +21,9 @@ no body joint measured beyond its limits by more than 5 mrad (finger joints, whi
 bend back, are not counted). The table is printed as Markdown (``--markdown`` writes it to a
 file) and ``--json`` writes every episode.
 
-    v2c-eval primitives [--scenes N] [--seed S] [--verbs reach,take] [--hands righthand,lefthand]
+``bothhand`` (take and place) draws the objects both hands hold (:data:`BOTHHAND_OBJECTS`).
+
+    v2c-eval primitives [--scenes N] [--seed S] [--verbs reach,take] [--hands righthand,lefthand,bothhand]
 """
 
 from __future__ import annotations
@@ -36,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from robot_description.catalog import TABLE_SIZE
+from robot_description.catalog import CATALOG, TABLE_SIZE
 
 VERBS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "reach": (("cup", "glass", "bottle", "milk box", "orange", "apple"), ()),
@@ -48,6 +50,10 @@ VERBS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "cut": (("knife",), ("orange", "apple", "lemon")),
 }
 """Verb → (objects drawn for it, targets drawn for it)."""
+BOTHHAND_VERBS = ("take", "place")
+"""Verbs evaluated with both hands (``bothhand``), on the objects the catalog lets both hands hold."""
+BOTHHAND_OBJECTS: tuple[str, ...] = tuple(n for n, s in CATALOG.items() if "bothhand" in s.hands)
+"""Catalog objects held with both hands (bowl, plate, tray)."""
 POUR_CONTAINERS = {"cup": (0.035, 0.006), "glass": (0.029, 0.008)}
 """Containers poured from → (inside radius, inner bottom height) at scale 1 (m), as modelled in
 robot_description.catalog."""
@@ -108,6 +114,8 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
 
     rng = np.random.default_rng(seed)
     objects, targets = VERBS[verb]
+    if hand == "bothhand":
+        objects = BOTHHAND_OBJECTS
     obj = str(rng.choice(objects))
     target = str(rng.choice(targets)) if targets else None
     side = "left" if hand == "lefthand" else "right"
@@ -281,9 +289,12 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     verbs = [v for v in args.verbs.split(",") if v]
     hands = [h for h in args.hands.split(",") if h]
-    bad = [v for v in verbs if v not in VERBS] + [h for h in hands if h not in ("righthand", "lefthand")]
+    bad = [v for v in verbs if v not in VERBS] + [h for h in hands if h not in ("righthand", "lefthand", "bothhand")]
     if bad or args.scenes < 1:
         print(f"v2c-eval primitives: unknown verb/hand {bad} or --scenes < 1", file=sys.stderr)
+        return 2
+    if "bothhand" in hands and (one := [v for v in verbs if v not in BOTHHAND_VERBS]):
+        print(f"v2c-eval primitives: bothhand is evaluated for {', '.join(BOTHHAND_VERBS)}, not {one}", file=sys.stderr)
         return 2
     episodes: list[Episode] = []
     # scene by scene over every verb and hand, the table and the episodes rewritten after each
