@@ -36,8 +36,8 @@ def same_urdf(a: str, b: str) -> bool:
     machine."""
     if NUMBER.split(a) != NUMBER.split(b):
         return False
-    x, y = (np.array([float(n) for n in NUMBER.findall(t)]) for t in (a, b))
-    return x.shape == y.shape and bool(np.allclose(x, y, rtol=1e-9, atol=1e-15))
+    x, y = (np.array([float(n) for n in NUMBER.findall(t)]) for t in (a, b))  # as many: same split
+    return bool(np.allclose(x, y, rtol=1e-9, atol=1e-15))
 
 
 def test_committed_urdfs_are_the_generated_ones():
