@@ -6,7 +6,8 @@ robot's head camera (v2c_sim; a table, 5 objects, 2 distractors, the robot's arm
 
     .venv/bin/python bench/bench_vision.py [--frames 20] [--sim 10]
 
-BLAS/OpenMP are limited to one thread before numpy loads, so the figures are single-core.
+BLAS/OpenMP are limited to one thread before numpy loads, and OpenCV to one thread, so the
+figures are single-core (CPU time = wall time, give or take other processes).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import time  # noqa: E402
 
+import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from v2c_vision import synthetic as sy  # noqa: E402
@@ -92,6 +94,7 @@ def main() -> None:
     p.add_argument("--frames", type=int, default=20, help="synthetic frames (default 20)")
     p.add_argument("--sim", type=int, default=0, help="simulator frames (default 0: none)")
     a = p.parse_args()
+    cv2.setNumThreads(1)
     print(f"vision core, {W}x{H}, one thread")
     bench("synthetic tabletop", synthetic_frames(a.frames))
     if a.sim:

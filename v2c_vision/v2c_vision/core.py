@@ -326,20 +326,21 @@ def _normals_at(
     inside = (rr >= step) & (rr < h - step) & (cc >= step) & (cc < w - step)
     if h <= 2 * step or w <= 2 * step:
         return np.zeros((len(rr), 3)), np.zeros(len(rr), bool)
-    r = np.clip(rr, step, h - 1 - step)
-    c = np.clip(cc, step, w - 1 - step)
-    pc = P[r, c]
-    zc, ic = pc[:, 2], inst[r, c]
+    # gathers through flat indices: one index array is much cheaper than a (row, column) pair
+    Pf, okf, instf = P.reshape(-1, 3), ok.ravel(), inst.ravel()
+    lin = np.clip(rr, step, h - 1 - step) * w + np.clip(cc, step, w - 1 - step)
+    pc = Pf.take(lin, axis=0)
+    zc, ic = pc[:, 2], instf.take(lin)
     tol = cfg.depth_jump + 0.02 * zc
-    good = inside & ok[r, c]
+    good = inside & okf.take(lin)
     nb = []
-    for dr, dc in ((0, step), (step, 0), (0, -step), (-step, 0)):
-        rn, cn = r + dr, c + dc
-        q = P[rn, cn]
-        good &= ok[rn, cn] & (inst[rn, cn] == ic) & (np.abs(q[:, 2] - zc) < tol)
+    for off in (step, step * w, -step, -step * w):  # right, down, left, up
+        ln = lin + off
+        q = Pf.take(ln, axis=0)
+        good &= okf.take(ln) & (instf.take(ln) == ic) & (np.abs(q[:, 2] - zc) < tol)
         nb.append(q - pc)
-    n1 = np.cross(nb[0], nb[1])  # right × down: away from the camera
-    n2 = np.cross(nb[2], nb[3])  # left × up: the same orientation
+    n1 = _cross_rows(nb[0], nb[1])  # right × down: away from the camera
+    n2 = _cross_rows(nb[2], nb[3])  # left × up: the same orientation
     l1 = np.sqrt(np.einsum("ij,ij->i", n1, n1))
     l2 = np.sqrt(np.einsum("ij,ij->i", n2, n2))
     good &= (l1 > 0) & (l2 > 0)
@@ -420,7 +421,7 @@ def detect_objects(
     c0, c1 = max(cols[0] - 1, 0), min(cols[-1] + 2, depth.shape[1])
     crop = (slice(r0, r1), slice(c0, c1))
     z = depth[crop]
-    ic = inst[crop]
+    ic = np.ascontiguousarray(inst[crop])  # flat views of it in _normals_at
     ac = np.asarray(affordance)[crop]
     with np.errstate(invalid="ignore"):
         ok = np.isfinite(z) & (z >= cfg.min_depth) & (z <= cfg.max_depth)
@@ -453,7 +454,7 @@ def detect_objects(
         rr_all, cc_all = fi // w_crop, fi % w_crop
         fi = fi[:: max(1, cnt // cfg.max_object_points)]  # geometry from an even subset of large objects
         rr, cc = fi // w_crop, fi % w_crop
-        pc = P[rr, cc].astype(float)
+        pc = P.reshape(-1, 3).take(fi, axis=0).astype(float)
         pw = pc @ Rt_wc + t_wc
         keep = _inliers(pw, cfg)
         if keep.sum() < cfg.min_pixels:
@@ -510,7 +511,8 @@ def detect_in_frame(frame: Any, config: VisionConfig | None = None) -> list[Dete
 
 def _inliers(p: np.ndarray, cfg: VisionConfig) -> np.ndarray:
     """Points within ``outlier_factor`` times the median distance (plus 1 cm) of the median point."""
-    d = np.linalg.norm(p - np.median(p, axis=0), axis=1)
+    e = p - np.median(np.ascontiguousarray(p.T), axis=1)  # the median along rows of p.T: much faster
+    d = np.sqrt(np.einsum("ij,ij->i", e, e))
     return d <= cfg.outlier_factor * np.median(d) + 0.01
 
 
@@ -575,8 +577,8 @@ def _box_axes(nn: np.ndarray, wn: np.ndarray, candidates: list[np.ndarray], cfg:
         m = np.abs(d) > cos_f
         if not m.any():
             break
-        a = ((nn[m] * np.sign(d[m])[:, None]) * wn[m, None]).sum(axis=0)
-        a /= np.linalg.norm(a)
+        a = (np.sign(d[m]) * wn[m]) @ nn[m]
+        a /= _norm(a)
     b1, b2 = _perp_basis(a)
     perp = np.abs(nn @ a) < sin_f
     if perp.sum() >= cfg.min_face_pixels:
@@ -605,8 +607,8 @@ def _fit_sphere(p: np.ndarray, cam: np.ndarray, cfg: VisionConfig) -> _Fit | Non
     if not 0 < r < 1.0 or np.mean(res <= 0.03 * r + 5e-4) < cfg.shape_fraction:
         return None
     R = _upright_frame(c, cam)
-    q = (p - c) @ R  # the box spans the sphere and whatever sticks out of it (a stem)
-    lo, hi = np.minimum(q.min(axis=0), -r), np.maximum(q.max(axis=0), r)
+    lo, hi = _bounds(p - c, R)  # the box spans the sphere and whatever sticks out of it (a stem)
+    lo, hi = np.minimum(lo, -r), np.maximum(hi, r)
     return _Fit("sphere", R, c + R @ ((lo + hi) / 2), hi - lo, radius=r, axis_point=c)
 
 
@@ -614,8 +616,8 @@ def _upright_frame(centre: np.ndarray, cam: np.ndarray) -> np.ndarray:
     """Rotation with z up and x along the horizontal line of sight from the camera to ``centre``."""
     view = centre - cam
     x = view - (view @ UP) * UP
-    x = x / np.linalg.norm(x) if np.linalg.norm(x) > 1e-9 else np.array([1.0, 0.0, 0.0])
-    return np.column_stack([x, np.cross(UP, x), UP])
+    x = x / _norm(x) if _norm(x) > 1e-9 else np.array([1.0, 0.0, 0.0])
+    return np.column_stack([x, _cross(UP, x), UP])
 
 
 def _arc_deg(normals: np.ndarray, axis: np.ndarray) -> float:
@@ -623,16 +625,43 @@ def _arc_deg(normals: np.ndarray, axis: np.ndarray) -> float:
     b1, b2 = _perp_basis(axis)
     ang = np.arctan2(normals @ b2, normals @ b1)
     mean = math.atan2(np.sin(ang).mean(), np.cos(ang).mean())
-    d = np.angle(np.exp(1j * (ang - mean)))
-    return float(np.degrees(np.percentile(d, 98) - np.percentile(d, 2)))
+    d = np.remainder(ang - mean + math.pi, 2 * math.pi) - math.pi
+    return float(np.degrees(np.subtract(*np.percentile(d, [98, 2]))))
+
+
+def _bounds(p: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(3,) minima and maxima of the points ``p`` (N, 3) along the columns of ``R``."""
+    q = R.T @ p.T  # (3, N): reducing along rows is several times faster than down the columns of p @ R
+    return q.min(axis=1), q.max(axis=1)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Cross product of two 3-vectors (``np.cross`` spends ~20 µs per call on axis handling)."""
+    a0, a1, a2 = a.tolist()
+    b0, b1, b2 = b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross products of two ``(N, 3)`` arrays."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), np.result_type(a, b))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
+def _norm(v: np.ndarray) -> float:
+    """Euclidean length of a 1-D vector."""
+    return math.sqrt(float(v @ v))
 
 
 def _perp_basis(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Two unit vectors completing ``a`` to a right-handed orthonormal basis."""
     t = np.array([1.0, 0.0, 0.0]) if abs(a[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    b1 = np.cross(a, t)
-    b1 /= np.linalg.norm(b1)
-    return b1, np.cross(a, b1)
+    b1 = _cross(a, t)
+    b1 /= _norm(b1)
+    return b1, _cross(a, b1)
 
 
 def _fit_box(p, pn, nn, E, on_axis, cam, cfg) -> _Fit:
@@ -646,7 +675,7 @@ def _fit_box(p, pn, nn, E, on_axis, cam, cfg) -> _Fit:
             m = on_axis[:, k] & (s == sign)
             if m.sum() >= cfg.min_face_pixels:
                 nrm = nn[m].sum(axis=0)
-                faces.append((k, sign, pn[m], nrm / np.linalg.norm(nrm), int(m.sum())))
+                faces.append((k, sign, pn[m], nrm / _norm(nrm), int(m.sum())))
     axes_seen = {f[0] for f in faces}
     if len(axes_seen) >= 2:
         M = np.zeros((3, 3))
@@ -660,8 +689,7 @@ def _fit_box(p, pn, nn, E, on_axis, cam, cfg) -> _Fit:
         R = _single_face_axes(p, a, k)
     else:
         return _fit_generic(p, np.ones(len(p)), cam)
-    q = p @ R
-    lo, hi = q.min(axis=0), q.max(axis=0)
+    lo, hi = _bounds(p, R)
     for k, sign, pts, _nrm, _cnt in faces:
         off_all = sign * (pts @ R[:, k])
         outer = off_all[off_all >= off_all.max() - 2e-3]  # the outermost of parallel faces
@@ -685,7 +713,7 @@ def _single_face_axes(p: np.ndarray, a: np.ndarray, k: int) -> np.ndarray:
     (_, _), (_, _), ang = cv2.minAreaRect((uv * scale).astype(np.float32))
     t = math.radians(ang)
     e1 = math.cos(t) * b1 + math.sin(t) * b2
-    e2 = np.cross(a, e1)
+    e2 = _cross(a, e1)
     R = np.zeros((3, 3))
     R[:, k] = a
     R[:, (k + 1) % 3] = e1
@@ -713,8 +741,10 @@ def _ransac_circle(
     if not ok.any():
         return np.zeros(len(uv), bool)
     centre, r = centre[ok], r[ok]
-    dist = np.abs(np.linalg.norm(sub[None, :, :] - centre[:, None, :], axis=2) - r[:, None])
-    best = int(np.argmax((dist < tol).sum(axis=1)))
+    # |‖s - c‖ - r| < tol  ⇔  (r - tol)² < ‖s - c‖² < (r + tol)², with ‖s - c‖² from one product
+    d2 = (centre**2).sum(axis=1)[:, None] - 2.0 * centre @ sub.T + (sub**2).sum(axis=1)[None, :]
+    near = (d2 > (np.maximum(r - tol, 0.0) ** 2)[:, None]) & (d2 < ((r + tol) ** 2)[:, None])
+    best = int(np.argmax(near.sum(axis=1)))
     return np.abs(np.linalg.norm(uv - centre[best], axis=1) - r[best]) < tol
 
 
@@ -746,9 +776,11 @@ def _gauss_newton_cylinder(
         nh = w / np.maximum(lw, 1e-12)[:, None]
         n1, n2 = nh @ b1, nh @ b2
         J = np.column_stack([-t * n1, -t * n2, -n1, -n2, -np.ones(len(pts))])
-        step = np.linalg.lstsq(J, r - lw, rcond=None)[0]
+        # normal equations (5×5, a hair of damping for a short cylinder's weak tilt): ~4x cheaper than lstsq
+        JtJ = J.T @ J
+        step = np.linalg.solve(JtJ + (1e-12 * np.trace(JtJ) + 1e-18) * np.eye(5), J.T @ (r - lw))
         a = a + step[0] * b1 + step[1] * b2
-        a /= np.linalg.norm(a)
+        a /= _norm(a)
         o = o + step[2] * b1 + step[3] * b2
         r = r + float(step[4])
         if np.abs(step).max() < 1e-8:
@@ -760,7 +792,7 @@ def _fit_cylinder(p, side_pts, a0, cap_pts, cap_n, cam, cfg) -> _Fit | None:
     """Cylinder from its side points: RANSAC circle in the plane across ``a0``, then two rounds of
     Gauss-Newton (axis, radius) and trimming of points off the surface (handles, spouts).
     ``None`` when the result is not a cylinder."""
-    a = a0 / np.linalg.norm(a0)
+    a = a0 / _norm(a0)
     b1, b2 = _perp_basis(a)
     pts = side_pts[:: max(1, len(side_pts) // cfg.max_fit_points)]
     uv = np.stack([pts @ b1, pts @ b2], axis=1)
@@ -810,8 +842,8 @@ def _fit_cylinder(p, side_pts, a0, cap_pts, cap_n, cam, cfg) -> _Fit | None:
     else:
         u = (o + a * (lo + hi) / 2 - cam) if abs(a @ UP) > math.sqrt(0.5) else UP.copy()
     u = u - (u @ a) * a
-    u /= np.linalg.norm(u)
-    v = np.cross(a, u)
+    u /= _norm(u)
+    v = _cross(a, u)
     qu, qv = radial @ u, radial @ v
     lo_u, hi_u = min(float(qu.min()), -r), max(float(qu.max()), r)
     lo_v, hi_v = min(float(qv.min()), -r), max(float(qv.max()), r)
@@ -828,8 +860,7 @@ def _fit_generic(p: np.ndarray, area: np.ndarray, cam: np.ndarray) -> _Fit:
     mu = w @ p
     d = p - mu
     E = np.linalg.eigh(np.einsum("ij,ik->jk", d * w[:, None], d))[1]
-    q = p @ E
-    lo, hi = q.min(axis=0), q.max(axis=0)
+    lo, hi = _bounds(p, E)
     centre = E @ ((lo + hi) / 2)
     R, ext = _convention(E, hi - lo, centre, cam)
     return _Fit("generic", R, centre, ext)
@@ -846,7 +877,7 @@ def _convention(R: np.ndarray, ext: np.ndarray, centre: np.ndarray, cam: np.ndar
     x = R[:, kx]
     view = centre - cam
     x = x if x @ view >= 0 else -x
-    y = np.cross(z, x)
+    y = _cross(z, x)
     return np.column_stack([x, y, z]), np.array([ext[kx], ext[ky], ext[kz]])
 
 
@@ -867,7 +898,8 @@ class _PointLookup:
     def world(self, idx: np.ndarray, max_points: int) -> np.ndarray:
         """World points (m) of pixels ``idx`` (an even subset of at most about ``max_points``)."""
         idx = idx[:: max(1, len(idx) // max_points)]
-        return self.P[self.rr[idx], self.cc[idx]].astype(float) @ self.Rt + self.t
+        w = self.P.shape[1]
+        return self.P.reshape(-1, 3).take(self.rr[idx] * w + self.cc[idx], axis=0).astype(float) @ self.Rt + self.t
 
 
 def _parts(
@@ -901,8 +933,7 @@ def _parts(
 def _part_frame(name: str, g: np.ndarray, pixels: int, fit: _Fit, cam: np.ndarray, cfg: VisionConfig) -> PartFrame:
     """Frame of one affordance region of an object: ``g`` its world points, ``pixels`` its size."""
     R = fit.R
-    q = g @ R
-    lo, hi = q.min(axis=0), q.max(axis=0)
+    lo, hi = _bounds(g, R)
     centre = R @ ((lo + hi) / 2)
     ext = hi - lo
     if fit.shape == "cylinder":
@@ -935,22 +966,22 @@ def _side_grasp(centre: np.ndarray, fit: _Fit, cam: np.ndarray) -> np.ndarray:
     horizontal face normal), closing horizontal, z up."""
     view = centre - cam
     app = view - (view @ UP) * UP
-    if np.linalg.norm(app) < 1e-6:
+    if _norm(app) < 1e-6:
         app = fit.R[:, 0] - (fit.R[:, 0] @ UP) * UP
-    app /= np.linalg.norm(app)
+    app /= _norm(app)
     if fit.shape == "box":
         best = max((fit.R[:, 0], fit.R[:, 1]), key=lambda v: abs(v @ app))
         best_h = best - (best @ UP) * UP
-        if np.linalg.norm(best_h) > 0.5:
-            app = best_h / np.linalg.norm(best_h) * np.sign(best @ app)
-    return _frame_from(app, np.cross(UP, app))
+        if _norm(best_h) > 0.5:
+            app = best_h / _norm(best_h) * np.sign(best @ app)
+    return _frame_from(app, _cross(UP, app))
 
 
 def _frame_from(x: np.ndarray, y_hint: np.ndarray) -> np.ndarray:
     """Right-handed rotation with x along ``x`` and y along ``y_hint`` made perpendicular to it."""
-    x = x / np.linalg.norm(x)
+    x = x / _norm(x)
     y = y_hint - (y_hint @ x) * x
-    if np.linalg.norm(y) < 1e-6:
+    if _norm(y) < 1e-6:
         y = _perp_basis(x)[0]
-    y /= np.linalg.norm(y)
-    return np.column_stack([x, y, np.cross(x, y)])
+    y /= _norm(y)
+    return np.column_stack([x, y, _cross(x, y)])

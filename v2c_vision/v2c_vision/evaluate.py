@@ -18,8 +18,8 @@ never reads):
   the reported major axis and the model's longest side, sign ignored.
 * grasp frames: the share of detected objects with a ``grasp``/``w-grasp`` part in the catalog
   that got at least one grasp frame.
-* time: CPU time of :func:`~v2c_vision.core.detect_objects` per frame (run with
-  ``OMP_NUM_THREADS=1`` for single-core figures).
+* time: CPU time of :func:`~v2c_vision.core.detect_objects` per frame, OpenCV on one thread (run
+  with ``OMP_NUM_THREADS=1`` for single-core figures).
 """
 
 from __future__ import annotations
@@ -275,6 +275,9 @@ def main(argv: list[str] | None = None) -> int:
         p.error("--scenes must be at least 1")
     if not 0.0 < a.min_visible <= 1.0:
         p.error("--min-visible must be in (0, 1]")
+    import cv2
+
+    cv2.setNumThreads(1)  # the time per frame is one core's (OpenCV's pool would add other cores' time)
     config = VisionConfig()
     results: list[ObjectResult] = []
     timings: list[float] = []
