@@ -144,6 +144,27 @@ def test_commands_run_to_done(robot: KinematicModel, commands: list[str]) -> Non
     assert np.all(q[7:] >= lo) and np.all(q[7:] <= hi)
 
 
+def test_transfer_lets_go_of_the_object_resting_on_the_targets_rim(robot: KinematicModel) -> None:
+    """The object is lowered onto the target's top before the hand opens: dropped from a lift
+    above it, fruit bounced out of the bowl and rolled off the table (physical seeds 4016-4018)."""
+    objects = kitchen()
+    plant = KinematicPlant(robot, objects)
+    ex = Executor(robot, plant, CONFIG)
+    ex.set_objects(objects)
+    ex.submit("lefthand transfer orange to bowl")
+    bowl = next(o for o in objects if o.name == "bowl")
+    lowest = np.inf
+    while ex.busy and plant.time < 60.0:
+        ex.tick()
+        held = ex.view.held.get("left")
+        if held is not None and ex.status.primitive.startswith("transfer/place"):
+            lowest = min(lowest, float((ex.view.hand_pose["left"] * held.hand_to_object).translation[2]))
+    assert [h.result for h in ex.history] == ["ok"], ex.history
+    orange = next(o for o in objects if o.name == "orange")
+    rest = bowl.position[2] + bowl.extent[2] / 2 + orange.extent[2] / 2
+    assert lowest == pytest.approx(rest, abs=0.015)
+
+
 def test_cut_needs_a_knife_in_hand(robot: KinematicModel) -> None:
     knife = detected("knife", (0.45, -0.1), (0.03, 0.03, 0.1), 9, "grasp")
     orange = detected("orange", (0.58, -0.28), (0.074, 0.074, 0.076), 7, "grasp")  # on the right hand's side

@@ -59,9 +59,10 @@ class PrimitiveConfig:
         cut_stroke: half length of a sawing stroke (m); cut_strokes strokes.
         push_distance: how far ``push`` moves the object (m).
         min_clearance: least clearance (m; negative: overlap) between the region a hand sweeps on
-            its best approach (:data:`HAND_FOOTPRINT`, drawn with a margin) and the other objects
-            for a grasp to be tried; below it the primitive fails before moving. Overlaps up to
-            about 1 cm were grasped without touching; 3.5 cm ran the palm into the neighbour.
+            its best approach (:data:`HAND_FOOTPRINT`, drawn with a margin) and the other objects'
+            footprints (:func:`footprint_distance`) for a grasp to be tried; below it the primitive
+            fails before moving. Overlaps up to about 1 cm were grasped without touching; 3.5 cm
+            ran the palm into the neighbour.
         collision_force: contact force on a hand (from anything but the object it holds) that
             stops a via move (a path through free space: above, pre-grasp, lift, over a target,
             withdraw) as a collision (N): pressing on with the arm's effort tipped the robot.
@@ -339,13 +340,23 @@ APPROACH_TURN = np.radians(50.0)
 """How far (rad) a side grasp of a round object may turn its approach away from the hand's natural
 direction to keep the hand clear of other objects (and a cup's handle clear of the hand)."""
 HAND_FOOTPRINT = np.array(
-    [(x, z) for x in (-0.14, -0.1, -0.06, -0.02, 0.02, 0.06, 0.1, 0.13) for z in (-0.12, -0.08, -0.04, 0.0)]
+    [(x, z) for x in (-0.14, -0.1, -0.06, -0.02, 0.02, 0.06, 0.1, 0.13) for z in (-0.14, -0.12, -0.08, -0.04, 0.0)]
     + [(x, z) for x in (0.06, 0.1, 0.13) for z in (0.04, 0.08)]
 )
 """Points (grasp x = along the fingers, grasp z = approach; m) of the region the hand and wrist
-sweep from the pre-grasp pose to the grasp pose and while closing, in the grasp frame."""
+sweep from the pre-grasp pose (the palm's back 3.5 cm behind it: the row at -0.14, added after a
+left hand's palm came down on a bottle behind it, seed 4018) to the grasp pose and while closing,
+in the grasp frame."""
 CLEARANCE_WANTED = 0.02
 """Clearance (m) from other objects beyond which a grasp approach is not preferred for more."""
+GRASP_RAISE = 0.04
+"""How much higher (m) than its grasp region's centre a side grasp may close to pass over a low
+neighbour (a reach judged on the catalog grasp frame, within 3 cm, then counts a miss)."""
+LOWEST_FINGER = 0.045
+"""Depth (m) of the hand below a side grasp frame (half the palm's width, and a margin): objects
+whose top is lower do not stand in the hand's way."""
+GRASP_TOP_MARGIN = 0.025
+"""A raised side grasp keeps the palm's centre at least this far (m) below the object's top."""
 
 
 def _grasp_region(obj: DetectedObject) -> tuple[np.ndarray, np.ndarray, bool]:
@@ -414,18 +425,47 @@ def grasp_pose(obj: DetectedObject, side: str, approach: np.ndarray | None = Non
     return pin.SE3(np.column_stack([x, y, z]), centre - depth * z)
 
 
+def footprint_distance(points: np.ndarray, obj: DetectedObject) -> np.ndarray:
+    """Horizontal distance (m; negative inside) from world points ``points`` (N, 2) to the circle
+    around an object's horizontal extents (its footprint, drawn generously: the corners of a box,
+    a cup's handle)."""
+    radius = 0.5 * float(np.hypot(obj.extent[0], obj.extent[1]))
+    return np.linalg.norm(points - np.asarray(obj.position, float)[:2], axis=1) - radius
+
+
 def hand_clearance(grasp: pin.SE3, others: list[DetectedObject]) -> float:
-    """Smallest horizontal distance (m) between the region a hand sweeps to ``grasp``
-    (:data:`HAND_FOOTPRINT`) and the footprint circles of ``others`` that rise above the lowest
-    finger (inf without any)."""
+    """Smallest horizontal distance (m; negative: overlap) between the region a hand sweeps to
+    ``grasp`` (:data:`HAND_FOOTPRINT`) and the footprints (:func:`footprint_distance`) of
+    ``others`` that rise above the lowest finger (inf without any)."""
     pts = grasp.translation[:2] + HAND_FOOTPRINT @ np.vstack([grasp.rotation[:2, 0], grasp.rotation[:2, 2]])
     best = np.inf
     for o in others:
-        if float(top(o)[2]) < grasp.translation[2] - 0.045:
+        if float(top(o)[2]) < grasp.translation[2] - LOWEST_FINGER:
             continue
-        radius = 0.5 * float(np.hypot(o.extent[0], o.extent[1]))
-        best = min(best, float(np.min(np.linalg.norm(pts - np.asarray(o.position)[:2], axis=1))) - radius)
+        best = min(best, float(np.min(footprint_distance(pts, o))))
     return best
+
+
+HAND_REACH = 0.08
+"""Horizontal distance (m) around a hand's grasp frame that its palm and fingers occupy on a move."""
+
+
+def path_blocker_top(
+    start: np.ndarray, end: np.ndarray, others: list[DetectedObject], samples: int = 25
+) -> float | None:
+    """Highest top (m, world z) among ``others`` that the hand would run into on a straight move
+    from ``start`` to ``end`` (grasp frame positions): objects whose footprint comes within
+    :data:`HAND_REACH` of the path where the path is less than :data:`LOWEST_FINGER` above their
+    top. ``None`` when the path is clear."""
+    s = np.linspace(0.0, 1.0, samples)[:, None]
+    path = (1.0 - s) * np.asarray(start, float) + s * np.asarray(end, float)
+    worst = None
+    for o in others:
+        t = float(top(o)[2])
+        near = footprint_distance(path[:, :2], o) < HAND_REACH
+        if np.any(near & (path[:, 2] - LOWEST_FINGER < t)):
+            worst = t if worst is None else max(worst, t)
+    return worst
 
 
 def best_grasp(
@@ -439,16 +479,33 @@ def best_grasp(
     other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), among those
     at least ``min_clearance`` clear, its frame raised to at least ``floor`` (m, world z).
 
+    An approach whose hand would sweep close to a low neighbour (under :data:`CLEARANCE_WANTED`)
+    is tried again just high enough for the hand to pass above that neighbour's top, up to
+    :data:`GRASP_RAISE` higher, as long as the palm's centre stays :data:`GRASP_TOP_MARGIN` below
+    the object's top; the lowest of the clearest heights wins. (Pour seed 4009: the palm, 1.8 cm
+    into a butter box's footprint, ran onto its top; 3.3 cm higher it passes over it.)
+
     Raises:
         PrimitiveFailed: every approach sweeps the hand closer than ``min_clearance`` (m; negative:
             an overlap) to another object, which the hand would run into; the reason names it.
     """
     others = [o for n, o in objects.items() if n not in (obj.name, "table")]
     scored = []
+    highest = float(top(obj)[2]) - GRASP_TOP_MARGIN
     for z, pref in grasp_approaches(obj, side):
-        g = grasp_pose(obj, side, z)
-        g.translation = np.array([g.translation[0], g.translation[1], max(g.translation[2], floor)])
-        clearance = hand_clearance(g, others)
+        base = grasp_pose(obj, side, z)
+        low = max(float(base.translation[2]), floor)
+        # the heights at which the palm passes just over a neighbour's top (see hand_clearance)
+        over = sorted(float(top(o)[2]) + LOWEST_FINGER + 1e-3 for o in others)
+        heights = [low, *(h for h in over if low < h <= min(highest, low + GRASP_RAISE))]
+        tried = []
+        for h in heights:
+            g = pin.SE3(base.rotation, np.array([base.translation[0], base.translation[1], h]))
+            tried.append((hand_clearance(g, others), g))
+            if tried[-1][0] >= CLEARANCE_WANTED:
+                break
+        best = max(min(c, CLEARANCE_WANTED) for c, _ in tried)  # the lowest height that is as clear
+        clearance, g = next((c, g) for c, g in tried if min(c, CLEARANCE_WANTED) == best)
         scored.append((min(clearance, CLEARANCE_WANTED) + pref, clearance, g))
     clear = [sg for sg in scored if sg[1] >= min_clearance]
     if not clear:
@@ -572,7 +629,10 @@ class Primitive:
 
 class Reach(Primitive):
     """Bring the hand(s) above the pre-grasp pose (so the hand does not sweep the table; a hand
-    lower than that rises straight up first), down to it, then onto the object's grasp frame."""
+    lower than that rises straight up first), down to it, then onto the object's grasp frame.
+    When the straight way to above the pre-grasp pose passes over another object's top
+    (:func:`path_blocker_top`), the hand first travels at a height that clears it to above that
+    pose, then goes down."""
 
     name = "reach"
 
@@ -596,13 +656,23 @@ class Reach(Primitive):
                     g.translation = np.array([g.translation[0], g.translation[1], max(g.translation[2], floor)])
         pre = {s: pin.SE3(g.rotation, g.translation - c.pregrasp * g.rotation[:, 2]) for s, g in grasps.items()}
         above = {s: offset(p, [0.0, 0.0, c.lift]) for s, p in pre.items()}
-        rise = {}  # a hand below the height it travels at goes straight up first: it may have just
-        for s, a in above.items():  # let go of an object beside it, and would sweep across its top
+        others = [o for n, o in view.objects.items() if n not in (obj.name, "table")]
+        rise, travel = {}, {}
+        for s, a in above.items():
             now = view.hand_pose[s]
-            if now.translation[2] < a.translation[2] - c.via_tolerance:
-                rise[s] = offset(now, [0.0, 0.0, a.translation[2] - now.translation[2]])
+            height = float(a.translation[2])  # a hand below the height it travels at goes straight up
+            # first: it may have just let go of an object beside it, and would sweep across its top
+            start = now.translation.copy()
+            start[2] = max(start[2], height)
+            blocker = path_blocker_top(start, a.translation, others)
+            if blocker is not None:  # e.g. a tall bottle under the hand's home pose: travel over it
+                height = max(height, blocker + LOWEST_FINGER + 0.02)
+                travel[s] = pin.SE3(a.rotation, np.array([a.translation[0], a.translation[1], height]))
+            if now.translation[2] < height - c.via_tolerance:
+                rise[s] = offset(now, [0.0, 0.0, height - now.translation[2]])
         return [
             *([Move("rise", lambda v: rise, c, via=True)] if rise else []),
+            *([Move("travel", lambda v: {s: travel.get(s, above[s]) for s in above}, c, via=True)] if travel else []),
             Move("above", lambda v: above, c, via=True),
             Move("pre-grasp", lambda v: pre, c, via=True),
             Move("grasp", lambda v: grasps, c),
@@ -904,7 +974,9 @@ class Push(Primitive):
 
 
 class Transfer(Primitive):
-    """Take the object (if not held), bring it over the target, release it into the target, retract."""
+    """Take the object (if not held), bring it over the target, lower it to rest on the target's
+    top (a container's rim: it then drops inside from that low), release it, retract. Released a
+    lift higher, fruit bounced out of the bowl and rolled off the table."""
 
     name = "transfer"
 
@@ -916,8 +988,7 @@ class Transfer(Primitive):
         if view.held.get(self.sides[0]) is None or view.held[self.sides[0]].name != self.obj:
             self.parts.append(Take(self.sides, self.obj, None, c))
         self.parts += [
-            Carry(self.sides, self.obj, self.target, c),
-            Release(self.sides, self.obj, None, c),
+            Place(self.sides, self.obj, self.target, c),
             Retract(self.sides, self.obj, None, c),
         ]
         return [_Sub(p) for p in self.parts]
