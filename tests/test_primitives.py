@@ -304,6 +304,49 @@ def test_side_grasp_turns_away_from_a_neighbour_in_the_hands_way() -> None:
     assert np.linalg.norm(chosen.translation[:2] - orange.position[:2]) == pytest.approx(0.037, abs=1e-6)
 
 
+def test_a_side_grasp_closes_higher_to_pass_over_a_low_neighbour_but_not_over_a_tall_one() -> None:
+    """Pour seed 4009: the palm, just inside a butter box's footprint, came down on its top. The
+    grasp now closes just high enough for the hand to pass over a low neighbour; a tall one
+    cannot be passed over, so the grasp stays at the grasp region's height."""
+    from v2c_executor.primitives import GRASP_RAISE, LOWEST_FINGER, best_grasp, hand_clearance
+
+    glass = _round("glass", (0.5, 0.0), 0.036, 0.13, [], 2)
+    alone = best_grasp(glass, "right", {"glass": glass}, TABLE_TOP + 0.05)
+    behind = alone.translation - 0.1 * alone.rotation[:, 2]  # under the pre-grasp pose
+    low = detected("butter box", (float(behind[0]), float(behind[1])), (0.06, 0.06, 0.05), 3, "")
+    assert hand_clearance(alone, [low]) < 0.0  # in the way at the glass's grasp height
+    raised = best_grasp(glass, "right", {"glass": glass, "butter box": low}, TABLE_TOP + 0.05, -0.02)
+    over = TABLE_TOP + 0.05 + LOWEST_FINGER
+    assert raised.translation[2] == pytest.approx(over, abs=2e-3)
+    assert alone.translation[2] < raised.translation[2] <= alone.translation[2] + GRASP_RAISE
+    assert hand_clearance(raised, [low]) == np.inf  # the box is below the hand now
+    tall = detected("bottle", (float(behind[0]), float(behind[1])), (0.06, 0.06, 0.25), 3, "")
+    kept = best_grasp(glass, "right", {"glass": glass, "bottle": tall}, TABLE_TOP + 0.05, -np.inf)
+    assert kept.translation[2] == pytest.approx(alone.translation[2])
+
+
+def test_a_hand_travels_over_a_tall_object_in_its_way_before_it_goes_down() -> None:
+    """Seed 4018: a bottle stood under the left hand's home pose, and the straight way down to
+    above the pre-grasp pose ran the palm into its top. The reach now travels above it first."""
+    from v2c_executor.primitives import LOWEST_FINGER, Reach, WorldView, path_blocker_top
+
+    orange = _round("orange", (0.62, 0.12), 0.035, 0.07, [], 2)
+    home = pin.SE3(np.eye(3), np.array([0.5, 0.3, 1.35]))
+    bottle = _round("bottle", (0.5, 0.28), 0.035, 0.26, [], 3)
+    view = WorldView(0.0, {"left": home}, {"left": home}, {"orange": orange, "bottle": bottle})
+    moves = {ph.label: ph for ph in Reach(("left",), "orange", None, FAST).plan(view)}
+    assert "travel" in moves
+    travel = moves["travel"].goal(view)["left"]
+    above = moves["above"].goal(view)["left"]
+    top = TABLE_TOP + 0.26
+    assert travel.translation[2] >= top + LOWEST_FINGER
+    np.testing.assert_allclose(travel.translation[:2], above.translation[:2])
+    assert path_blocker_top(home.translation, travel.translation, [bottle]) is None
+    assert path_blocker_top(home.translation, above.translation, [bottle]) == pytest.approx(top)
+    clear = WorldView(0.0, {"left": home}, {"left": home}, {"orange": orange})
+    assert "travel" not in {ph.label for ph in Reach(("left",), "orange", None, FAST).plan(clear)}
+
+
 def test_a_held_object_that_perception_lost_is_still_the_one_used(robot: KinematicModel) -> None:
     """The object in a hand may leave /v2c/objects (held in front of the body, out of the head
     camera's view): the next command on it grounds to the held object (no reach check, no lookup
