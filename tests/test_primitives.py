@@ -304,6 +304,38 @@ def test_side_grasp_turns_away_from_a_neighbour_in_the_hands_way() -> None:
     assert np.linalg.norm(chosen.translation[:2] - orange.position[:2]) == pytest.approx(0.037, abs=1e-6)
 
 
+def test_a_move_free_about_an_axis_holds_the_point_and_the_axis_and_leaves_the_turn_to_the_controller() -> None:
+    """Pour seed 4011: reaching across the body with the orientation the cup was taken with, the
+    left arm came to its joint limits, flipped over at 3 rad/s turning back from the tilt and spun
+    the robot 33° on its soles. The pour's moves now hold the cup's centre and axis only."""
+    from v2c_executor.primitives import Move, Targets, WorldView
+
+    axis, point = np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 0.04])  # hand frame: cup axis, centre
+    now = pin.SE3(pin.exp3(np.array([0.0, 0.0, 0.7])), np.array([0.5, 0.3, 1.1]))
+    end = pin.SE3(pin.exp3(np.array([0.0, 0.0, -0.4])), np.array([0.5, -0.1, 1.1]))
+    view = WorldView(0.0, {"left": now}, {"left": now}, {})
+    targets = Targets(hands={"left": now})
+    move = Move("over target", lambda v: {"left": end}, FAST, via=True, free_axis=axis, free_point=point)
+    move.begin(view, targets)
+    view.time = move.duration
+    move.update(view, targets)
+    got = targets.hands["left"]
+    np.testing.assert_allclose(got.rotation, now.rotation)  # the turn is left as it is
+    np.testing.assert_allclose(got.act(point), end.act(point), atol=1e-12)  # the cup's centre on the path
+    free, p, direction = targets.free_axis["left"]
+    np.testing.assert_allclose(direction, end.rotation @ axis, atol=1e-12)
+    np.testing.assert_allclose(p, point)
+    np.testing.assert_allclose(free, axis)
+    # arrived: the cup's centre and axis are where they should be, whatever the turn about the axis
+    view.hand_pose["left"] = pin.SE3(
+        end.rotation @ pin.exp3(0.9 * axis), end.act(point) - end.rotation @ pin.exp3(0.9 * axis) @ point
+    )
+    assert move.update(view, targets)
+    fixed = Move("over target", lambda v: {"left": end}, FAST, via=True)
+    fixed.begin(view, targets)
+    assert "left" not in targets.free_axis  # a move with a full pose target takes the turn back
+
+
 def test_a_side_grasp_closes_higher_to_pass_over_a_low_neighbour_but_not_over_a_tall_one() -> None:
     """Pour seed 4009: the palm, just inside a butter box's footprint, came down on its top. The
     grasp now closes just high enough for the hand to pass over a low neighbour; a tall one

@@ -63,6 +63,14 @@ def _tasks(robot: KinematicModel, rng: np.random.Generator) -> list:
         PostureTask(random_config(robot, rng)),
         ComTask(rng.normal(0, 0.1, 2)),
         UprightTask(spec.torso_frame, np.array([0.3, -0.5, 0.8]), np.array([0.2, 0.1, 1.0])),  # draws no rng
+        # a point held off the frame (a cup's centre beside the palm), free to turn about an axis through it
+        FramePositionAxisTask(
+            spec.grasp_frames["right"],
+            rng.normal(0, 1, 3),
+            rng.normal(0, 1, 3),
+            rng.normal(0, 1, 3),
+            point=rng.normal(0, 0.1, 3),
+        ),
     ]
 
 

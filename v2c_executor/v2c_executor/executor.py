@@ -33,7 +33,15 @@ from v2c_executor.primitives import (
 )
 from v2c_executor.wbc.controller import WbcConfig, WholeBodyController
 from v2c_executor.wbc.model import KinematicModel
-from v2c_executor.wbc.tasks import ComTask, FramePoseTask, GazeTask, PostureTask, Task, UprightTask
+from v2c_executor.wbc.tasks import (
+    ComTask,
+    FramePoseTask,
+    FramePositionAxisTask,
+    GazeTask,
+    PostureTask,
+    Task,
+    UprightTask,
+)
 from v2c_vision.core import DetectedObject
 
 IDLE, RUNNING, REFUSED = "idle", "running", "refused"
@@ -393,6 +401,22 @@ class Executor:
             if norm > c.hand_feedback_limit:
                 gap *= c.hand_feedback_limit / norm
             target = pin.SE3(pose.rotation, pose.translation + gap)
+            if s in self.targets.free_axis:
+                axis, point, direction = self.targets.free_axis[s]
+                tasks.append(
+                    FramePositionAxisTask(
+                        frame,
+                        target.act(point),
+                        axis,
+                        direction,
+                        point=point,
+                        axis_cost=c.hand_orientation_cost,
+                        gain=c.hand_gain,
+                        weight=1.0 if s in active else c.idle_hand_weight,
+                        max_speed=c.hand_max_speed,
+                    )
+                )
+                continue
             tasks.append(
                 FramePoseTask(
                     frame,

@@ -136,11 +136,15 @@ class WorldView:
 
 @dataclass
 class Targets:
-    """One tick's output: hand pose targets, hand synergies, a gaze point (world, m)."""
+    """One tick's output: hand pose targets, hand synergies, a gaze point (world, m), and the
+    hands whose target is a point's position and one axis direction only: side → (body axis and
+    point in the hand frame, the axis's world direction); the hand's turn about that axis through
+    the point is the controller's to choose."""
 
     hands: dict[str, pin.SE3] = field(default_factory=dict)
     synergy: dict[str, float] = field(default_factory=dict)
     gaze: np.ndarray | None = None
+    free_axis: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = field(default_factory=dict)
 
 
 def min_jerk(tau: float) -> float:
@@ -201,7 +205,12 @@ class Move(Phase):
     ``settle``) until they are within tolerance; fail with the remaining distance otherwise.
     A guarded move (by default a via move, through free space) fails as a collision as soon as
     a moving hand feels more than ``collision_force``. With a ``pivot`` (world point, m) the hands
-    turn about it (:func:`interpolate_about`) instead of moving along straight lines."""
+    turn about it (:func:`interpolate_about`) instead of moving along straight lines. With a
+    ``free_axis`` and ``free_point`` (hand frame: e.g. a held container's up axis and centre)
+    only that point's position and that axis's world direction are held to the path: the
+    controller picks the hands' turn about the axis through the point, so an arm reaching across
+    the body can settle where its joints are comfortable (the pose target then follows the
+    measured orientation, for the next phase to start from)."""
 
     def __init__(
         self,
@@ -212,6 +221,8 @@ class Move(Phase):
         via: bool = False,
         guard: bool | None = None,
         pivot: np.ndarray | None = None,
+        free_axis: np.ndarray | None = None,
+        free_point: np.ndarray | None = None,
     ) -> None:
         self.label = label
         self.goal = goal
@@ -220,11 +231,15 @@ class Move(Phase):
         self.tolerance = config.via_tolerance if via else config.position_tolerance
         self.guard = via if guard is None else guard
         self.pivot = None if pivot is None else np.asarray(pivot, float)
+        self.free_axis = None if free_axis is None else np.asarray(free_axis, float) / np.linalg.norm(free_axis)
+        self.free_point = np.zeros(3) if free_point is None else np.asarray(free_point, float)
 
     def begin(self, view: WorldView, targets: Targets) -> None:
         super().begin(view, targets)
         self.ends = self.goal(view)
         self.starts = {s: targets.hands.get(s, view.hand_pose[s]).copy() for s in self.ends}
+        for s in self.ends:
+            targets.free_axis.pop(s, None)
         far = max(pose_error(self.starts[s], self.ends[s])[0] for s in self.ends)
         self.duration = self.fixed_duration or max(self.config.min_move, far / self.config.speed)
 
@@ -240,12 +255,15 @@ class Move(Phase):
         s = min_jerk(t / self.duration)
         for side, end in self.ends.items():
             start = self.starts[side]
-            targets.hands[side] = (
-                interpolate(start, end, s) if self.pivot is None else interpolate_about(start, end, self.pivot, s)
-            )
+            pose = interpolate(start, end, s) if self.pivot is None else interpolate_about(start, end, self.pivot, s)
+            if self.free_axis is not None:
+                point, now = pose.act(self.free_point), view.hand_pose[side].rotation
+                targets.free_axis[side] = (self.free_axis, self.free_point, pose.rotation @ self.free_axis)
+                pose = pin.SE3(now, point - now @ self.free_point)
+            targets.hands[side] = pose
         if t < self.duration:
             return False
-        errors = {side: pose_error(view.hand_pose[side], end) for side, end in self.ends.items()}
+        errors = {side: self._error(view.hand_pose[side], end) for side, end in self.ends.items()}
         c = self.config
         if all(p <= self.tolerance and r <= c.orientation_tolerance for p, r in errors.values()):
             return True
@@ -255,6 +273,14 @@ class Move(Phase):
                 f"target unreachable: {side} hand stopped {p:.3f} m / {np.degrees(r):.0f} deg from its {self.label} pose"
             )
         return False
+
+    def _error(self, now: pin.SE3, end: pin.SE3) -> tuple[float, float]:
+        """(position error (m), orientation error (rad)): of the free point and the free axis's
+        direction only when the turn about that axis is free."""
+        if self.free_axis is None:
+            return pose_error(now, end)
+        cos = float(np.clip((now.rotation @ self.free_axis) @ (end.rotation @ self.free_axis), -1.0, 1.0))
+        return float(np.linalg.norm(now.act(self.free_point) - end.act(self.free_point))), float(np.arccos(cos))
 
 
 class Path(Phase):
@@ -862,13 +888,32 @@ class Pour(Primitive):
         # along a straight line its body swung out and dipped, flinging the particles wide and
         # knocking the target's rim on the way back
         pivot = above + spout_offset
-        poured = pin.SE3(tilt @ over.rotation, pivot + tilt @ (over.translation - pivot))
-        clear = offset(over, [0.0, 0.0, c.pour_height])  # rising as it turns back, clear of the rim
+        # on the way over, the hand may turn about the container's axis (a cup is the same all
+        # round): reaching across the body with the orientation it was taken with put the arm at
+        # its joint limits, and turning back from the tilt there the arm flipped over at 3 rad/s
+        # and spun the robot 33° on its soles (pour seed 4011, left hand). The tilt and its undoing
+        # start from the orientation the hand settled in, and keep the turn about the axis free.
+        axis, centre = held.hand_to_object.rotation[:, 2], held.hand_to_object.translation
+        level: dict[str, pin.SE3] = {}
+
+        def poured(v: WorldView) -> dict[str, pin.SE3]:
+            now = v.hand_pose[side].rotation  # the container's centre where it was to go
+            level[side] = pin.SE3(now, over.act(centre) - now @ centre)
+            lv = level[side]
+            return {side: pin.SE3(tilt @ lv.rotation, pivot + tilt @ (lv.translation - pivot))}
+
+        def clear(v: WorldView) -> dict[str, pin.SE3]:  # rising as it turns back, clear of the rim
+            return {side: offset(level[side], [0.0, 0.0, c.pour_height])}
+
         return [
-            Move("over target", lambda v: {side: over}, c, via=True),
-            Move("tilt", lambda v: {side: poured}, c, duration=c.pour_tilt_time, via=True, pivot=pivot),
+            Move("over target", lambda v: {side: over}, c, via=True, free_axis=axis, free_point=centre),
+            Move(
+                "tilt", poured, c, duration=c.pour_tilt_time, via=True, pivot=pivot, free_axis=axis, free_point=centre
+            ),
             Wait("pouring", c.pour_dwell),
-            Move("untilt", lambda v: {side: clear}, c, duration=c.pour_tilt_time, via=True, pivot=pivot),
+            Move(
+                "untilt", clear, c, duration=c.pour_tilt_time, via=True, pivot=pivot, free_axis=axis, free_point=centre
+            ),
         ]
 
 

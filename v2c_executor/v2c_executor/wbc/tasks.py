@@ -95,19 +95,24 @@ class FramePoseTask(Task):
 
 
 class FramePositionAxisTask(Task):
-    """Frame position plus one body axis direction: e = [p(q) − p*; a(q) − a*].
+    """Position of a point fixed in a frame plus one body axis direction: e = [p(q) − p*; a(q) − a*].
 
-    ``a(q) = R(q) · axis`` is the frame's body axis in world; the rotation about that axis is free
-    (e.g. a hand that must approach along a direction but may roll).
+    ``p(q) = R(q) · point + t(q)`` is the point in world (the frame's origin by default), ``a(q) =
+    R(q) · axis`` the frame's body axis in world; the rotation about that axis through the point is
+    free (e.g. a hand that must approach along a direction but may roll, or a hand holding a cup
+    by its side that may turn about the cup's axis).
 
     Args:
         frame: frame name.
-        position: desired world position (m).
+        position: desired world position of the point (m).
         axis: body axis in frame coordinates (unit).
         direction: desired world direction of that axis (unit).
         axis_cost: weight multiplier on the 3 axis rows.
         gain: convergence rate (1/s).
         weight: task weight.
+        max_speed: bound on the asked convergence speed of the position rows (m/s; None: none),
+            as in :class:`FramePoseTask`.
+        point: the point in frame coordinates (m; default the origin).
     """
 
     def __init__(
@@ -119,24 +124,35 @@ class FramePositionAxisTask(Task):
         axis_cost: float = 0.3,
         gain: float = 20.0,
         weight: float = 1.0,
+        max_speed: float | None = None,
+        point: np.ndarray | None = None,
     ) -> None:
         self.frame = frame
         self.position = np.asarray(position, dtype=float)
+        self.point = np.zeros(3) if point is None else np.asarray(point, dtype=float)
         self.axis = _unit(axis)
         self.direction = _unit(direction)
         self.axis_cost = axis_cost
         self.gain = gain
         self.weight = weight
+        self.max_speed = max_speed
+
+    def rate(self, robot: KinematicModel) -> np.ndarray:
+        r = self.gain * self.error(robot)
+        n = float(np.linalg.norm(r[:3]))
+        if self.max_speed is not None and n > self.max_speed:
+            r[:3] *= self.max_speed / n
+        return r
 
     def error(self, robot: KinematicModel) -> np.ndarray:
         m = robot.placement(self.frame)
-        return np.concatenate([m.translation - self.position, m.rotation @ self.axis - self.direction])
+        return np.concatenate([m.act(self.point) - self.position, m.rotation @ self.axis - self.direction])
 
     def jacobian(self, robot: KinematicModel) -> np.ndarray:
         m = robot.placement(self.frame)
         jac = robot.frame_jacobian(self.frame)
         a = m.rotation @ self.axis
-        return np.vstack([jac[:3], -pin.skew(a) @ jac[3:]])
+        return np.vstack([jac[:3] - pin.skew(m.rotation @ self.point) @ jac[3:], -pin.skew(a) @ jac[3:]])
 
     def cost_rows(self) -> np.ndarray:
         return np.array([1.0] * 3 + [self.axis_cost] * 3)
