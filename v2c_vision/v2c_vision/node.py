@@ -22,6 +22,7 @@ import sys
 import time
 from typing import Any
 
+import cv2
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
@@ -257,7 +258,9 @@ class VisionNode(Node):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Console entry point ``v2c-vision``."""
+    """Console entry point ``v2c-vision``. OpenCV runs on one thread: the core is sized for one
+    core (bench/bench_vision.py), and the node shares the machine with the other nodes."""
+    cv2.setNumThreads(1)
     return run_node(VisionNode, argv)
 
 
