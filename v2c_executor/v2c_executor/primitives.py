@@ -518,11 +518,11 @@ def best_grasp(
     others = [o for n, o in objects.items() if n not in (obj.name, "table")]
     scored = []
     highest = float(top(obj)[2]) - GRASP_TOP_MARGIN
+    # the heights at which the palm passes just over a neighbour's top (see hand_clearance)
+    over = sorted(float(top(o)[2]) + LOWEST_FINGER + 1e-3 for o in others)
     for z, pref in grasp_approaches(obj, side):
         base = grasp_pose(obj, side, z)
         low = max(float(base.translation[2]), floor)
-        # the heights at which the palm passes just over a neighbour's top (see hand_clearance)
-        over = sorted(float(top(o)[2]) + LOWEST_FINGER + 1e-3 for o in others)
         heights = [low, *(h for h in over if low < h <= min(highest, low + GRASP_RAISE))]
         tried = []
         for h in heights:

@@ -36,6 +36,16 @@ class Task:
         return self.gain * self.error(robot)
 
 
+def _bounded_rate(r: np.ndarray, max_speed: float | None, max_angular_speed: float | None) -> np.ndarray:
+    """``r`` (6,) with its position rows scaled down to norm ``max_speed`` and its other 3 rows to
+    ``max_angular_speed`` where they exceed them (None: unbounded)."""
+    for rows, bound in ((slice(0, 3), max_speed), (slice(3, 6), max_angular_speed)):
+        n = float(np.linalg.norm(r[rows]))
+        if bound is not None and n > bound:
+            r[rows] *= bound / n
+    return r
+
+
 class FramePoseTask(Task):
     """6D pose of a frame: e = log6(T_target⁻¹ · T(q)) (local twist: position; rotation).
 
@@ -74,12 +84,7 @@ class FramePoseTask(Task):
         self.max_angular_speed = max_angular_speed
 
     def rate(self, robot: KinematicModel) -> np.ndarray:
-        r = self.gain * self.error(robot)
-        for rows, bound in ((slice(0, 3), self.max_speed), (slice(3, 6), self.max_angular_speed)):
-            n = float(np.linalg.norm(r[rows]))
-            if bound is not None and n > bound:
-                r[rows] *= bound / n
-        return r
+        return _bounded_rate(self.gain * self.error(robot), self.max_speed, self.max_angular_speed)
 
     def _relative(self, robot: KinematicModel) -> pin.SE3:
         return self.target.actInv(robot.placement(self.frame))
@@ -138,11 +143,7 @@ class FramePositionAxisTask(Task):
         self.max_speed = max_speed
 
     def rate(self, robot: KinematicModel) -> np.ndarray:
-        r = self.gain * self.error(robot)
-        n = float(np.linalg.norm(r[:3]))
-        if self.max_speed is not None and n > self.max_speed:
-            r[:3] *= self.max_speed / n
-        return r
+        return _bounded_rate(self.gain * self.error(robot), self.max_speed, None)
 
     def error(self, robot: KinematicModel) -> np.ndarray:
         m = robot.placement(self.frame)
