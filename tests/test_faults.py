@@ -119,7 +119,8 @@ def test_executor_killed_while_running_comes_back_standing_with_an_empty_queue(s
     start_node("v2c_vision", "vision")
     executor = start_node("v2c_executor", "executor", *params)
     seen = lambda: objects and objects_from_markers(objects[-1])  # noqa: E731
-    assert probe.spin_until(lambda: bool(seen()) or not executor.running(), 120), executor.output()
+    # the objects can arrive before the first joint state reaches the probe: wait for both
+    assert probe.spin_until(lambda: (bool(seen()) and bool(joints)) or not executor.running(), 120), executor.output()
     standing = np.array(joints[0].position)
     names = sorted(o.name for o in seen() if o.name != "table")
     pub = probe.node.create_publisher(String, topics.COMMAND, topics.RELIABLE_QOS)
