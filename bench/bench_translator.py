@@ -48,7 +48,8 @@ def main() -> None:
     for name, spec in EXTRACTORS.items():
         ext = FeatureExtractor(name, batch_size=30)
         s = _median_s(lambda e=ext: e(clip), args.repeats)
-        print(f"| {name} | {spec.image_size} | {30 / s:.1f} | {1000 * s:.0f} |")
+        size = f"{spec.image_size}" + (f" + {spec.hand} (hand)" if spec.hand else "")
+        print(f"| {name} | {size} | {30 / s:.1f} | {1000 * s:.0f} |")
 
     model_dir = args.model or default_model_dir()
     with tempfile.TemporaryDirectory() as tmp:

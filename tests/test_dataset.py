@@ -181,11 +181,13 @@ def test_generate_twice_identical_and_resume(tmp_path: Path, iit_v2c_dev: Path) 
     assert cli_main(["stats", str(a), "--json", str(out)]) == 0
     stats = json.loads(out.read_text())
     assert stats["clips_total"] == len(metas) and stats["distinct_commands"] >= 5 and stats["vocabulary_size"] >= 5
-    assert cli_main(["sheet", str(a), "--out-dir", str(tmp_path / "sheets")]) == 0
+    assert cli_main(["sheet", str(a), "--out-dir", str(tmp_path / "sheets"), "--hands"]) == 0
     import cv2
 
     sheet = cv2.imread(str(tmp_path / "sheets" / "sheet_train.png"))
     assert sheet is not None and sheet.shape[0] > 120 and np.std(sheet) > 10
+    hands = cv2.imread(str(tmp_path / "sheets" / "hands_train.png"))  # frame + 4 hand windows per clip
+    assert hands is not None and hands.shape[1] == 2 * (160 + 4 * 122 + 10) + 4 and np.std(hands) > 10
 
 
 def test_test_only_corpus_keeps_the_scenes_and_puts_them_all_in_test(

@@ -11,17 +11,19 @@ import skimage.data
 import torch
 
 from v2c_common.annotations import Annotation, write_annotations
-from v2c_translator.dataset.loader import IMAGENET_MEAN_RGB
+from v2c_translator.dataset.loader import IMAGENET_MEAN_RGB, IITV2CDataset, pad_with_mean_frame, sample_uniform
 from v2c_translator.features import (
     EXTRACTORS,
     FEATURE_DIM,
     FeatureExtractor,
+    FeatureStream,
     cache_dir,
     cache_split,
     cache_splits,
     extractors,
     main,
 )
+from v2c_translator.hand_crop import hand_boxes
 
 # ImageNet-1k class indices (the standard 0-based order of the ILSVRC-2012 synsets; no installed
 # package ships the class names, so the expected classes are written as index sets):
@@ -200,3 +202,75 @@ def test_v2c_features_cli(tmp_path, monkeypatch, capsys) -> None:
     assert "efficientnet-lite0 train: 2 clips" in capsys.readouterr().out
     assert main([str(tmp_path / "missing")]) == 2
     assert "no such dataset folder" in capsys.readouterr().err
+
+
+def reaching_arm(n: int = 8) -> np.ndarray:
+    """``(n, 240, 320, 3)`` frames: a textured table scene, a bright arm reaching down to the right."""
+    rng = np.random.default_rng(1)
+    scene = rng.integers(40, 160, (240, 320, 3), dtype=np.uint8)
+    frames = np.repeat(scene[None], n, axis=0)
+    for i, f in enumerate(frames):
+        x, y = 90 + 10 * i, 70 + 10 * i
+        f[: y + 1, x - 8 : x + 9] = (235, 200, 170)
+    return frames
+
+
+def test_the_hand_extractor_adds_the_hand_window_as_a_last_cell_that_sees_only_the_window(
+    lite0: FeatureExtractor,
+) -> None:
+    hand = FeatureExtractor("efficientnet-lite0-grid3-hand", batch_size=4, net=lite0.net)
+    grid = FeatureExtractor("efficientnet-lite0-grid3", batch_size=4, net=lite0.net)
+    assert EXTRACTORS["efficientnet-lite0-grid3-hand"].cells == 10 and hand.dim == 10 * FEATURE_DIM
+    assert hand.shares_maps_with(grid) and hand.padding_feature.shape == (hand.dim,)
+    frames = reaching_arm()
+    f = hand(frames)
+    cells = f.reshape(len(frames), FEATURE_DIM, 10)  # channel-major, the hand window last
+    np.testing.assert_allclose(cells[:, :, :9].reshape(len(frames), -1), grid(frames), atol=1e-4)
+    boxes = hand_boxes(frames)
+    assert np.array_equal(hand(frames, boxes), f)
+    # change the scene where the last window is not: the grid sees it, the last hand cell does not
+    x0 = boxes[-1][0]
+    changed = frames.copy()
+    changed[:, :, : max(0, x0 - 1)] = 255 - changed[:, :, : max(0, x0 - 1)]  # same in every frame: no motion
+    assert np.array_equal(hand_boxes(changed), boxes) and x0 > 60
+    g = hand(changed).reshape(len(frames), FEATURE_DIM, 10)
+    np.testing.assert_allclose(g[-1, :, 9], cells[-1, :, 9], atol=1e-5)
+    assert np.abs(g[-1, :, :9] - cells[-1, :, :9]).max() > 0.1
+    # and the window does matter: the same frames cropped elsewhere give another hand cell
+    elsewhere = boxes.copy()
+    elsewhere[:, :2] = 0
+    assert np.abs(hand(frames, elsewhere).reshape(len(frames), FEATURE_DIM, 10)[-1, :, 9] - cells[-1, :, 9]).max() > 0.1
+
+
+def test_a_feature_stream_follows_the_hand_across_batches_and_starts_over_on_reset(lite0: FeatureExtractor) -> None:
+    hand = FeatureExtractor("efficientnet-lite0-grid3-hand", batch_size=4, net=lite0.net)
+    frames = reaching_arm()
+    stream = FeatureStream(hand)
+    pieces = np.concatenate([stream(frames[:3]), stream(frames[3:4]), stream(frames[4:])])
+    np.testing.assert_allclose(pieces, hand(frames), atol=1e-5)
+    assert np.abs(stream(frames[5:]) - hand(frames[5:])).max() > 0.1  # not reset: the windows carry on
+    stream.reset()
+    np.testing.assert_allclose(stream(frames[5:]), hand(frames[5:]), atol=1e-5)  # a new clip from frame 5
+    plain = FeatureStream(lite0)
+    np.testing.assert_allclose(plain(frames[:2]), lite0(frames[:2]), atol=1e-6)
+
+
+def test_the_cache_tracks_the_hand_over_every_frame_and_shards_fill_one_cache(
+    tmp_path, monkeypatch, lite0: FeatureExtractor
+) -> None:
+    monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
+    make_frames_dataset(tmp_path / "ds", clips=3, frames_per_clip=9)
+    hand = FeatureExtractor("efficientnet-lite0-grid3-hand", batch_size=4, net=lite0.net)
+    first = cache_splits(tmp_path / "ds", "train", [hand], n_frames=4, progress=False, shards=(0, 2))[0]
+    assert first.masks[0].all() and not first.masks[1].any()  # clip 1 is the other shard's
+    second = cache_splits(tmp_path / "ds", "train", [hand], n_frames=4, progress=False, shards=(1, 2))[0]
+    assert second.masks.all()  # clips 0 and 2 from the cache, clip 1 computed
+    ds = IITV2CDataset(tmp_path / "ds", "train", n_frames=4)
+    raw = ds.clip_frames(1)
+    picked = sample_uniform(len(raw), 4)
+    frames, mask = pad_with_mean_frame(raw[picked], 4)
+    expected = hand.clip_features(frames, mask, hand_boxes(raw)[picked])
+    np.testing.assert_allclose(second.features[1], expected, rtol=2e-3, atol=2e-3)
+    with pytest.raises(ValueError, match="shard"):
+        cache_splits(tmp_path / "ds", "train", [hand], n_frames=4, progress=False, shards=(2, 2))
+    assert main([str(tmp_path / "ds"), "--shard", "x"]) == 2

@@ -8,6 +8,7 @@ import torch
 
 from v2c_common.vocabulary import Vocabulary
 from v2c_translator.features import FEATURE_DIM, FeatureSet
+from v2c_translator.hand_crop import hand_boxes
 from v2c_translator.inference import ModelLoadError, Translator, load_captioner, save_model
 from v2c_translator.models import ARCHS, RNNS, Captioner, ModelConfig, beam_decode, greedy_decode, sequence_loss
 from v2c_translator.train import encode_targets, fit
@@ -221,6 +222,25 @@ def test_translate_features_samples_and_pads_like_training(tmp_path) -> None:
     assert tf == tr.translate_features(tr.extract(frames[np.round(np.linspace(0, 39, 30)).astype(int)]))
 
 
+def test_a_hand_model_translates_a_streamed_clip_as_it_translates_the_whole_clip(tmp_path) -> None:
+    """The node extracts every frame as it comes (:meth:`Translator.stream`) and samples the
+    features at the clip's end; ``translate_frames`` extracts only the sampled frames. Both track
+    the hand over every frame, so both give the same command."""
+    tr = Translator.create_untrained(tmp_path / "m", extractor="efficientnet-lite0-grid3-hand", arch="cellattention")
+    assert tr.model.cfg.cells == 10 and tr.feature_dim == 10 * FEATURE_DIM
+    rng = np.random.default_rng(3)
+    frames = np.repeat(rng.integers(0, 255, (1, 120, 160, 3), dtype=np.uint8), 36, axis=0)
+    for i, f in enumerate(frames):
+        f[: 30 + 2 * i, 40 + 2 * i : 50 + 2 * i] = 250  # an arm reaching down to the right
+    stream = tr.stream()
+    streamed = np.concatenate([stream(frames[i : i + 8]) for i in range(0, len(frames), 8)])
+    whole = tr.translate_frames(frames)
+    online = tr.translate_features(streamed)
+    assert online.text == whole.text and online.confidence == pytest.approx(whole.confidence, rel=1e-4)
+    picked = np.round(np.linspace(0, 35, 30)).astype(int)
+    np.testing.assert_allclose(streamed[picked], tr.extract(frames[picked], hand_boxes(frames)[picked]), atol=1e-4)
+
+
 def test_centred_features_ignore_the_static_scene() -> None:
     """With ``center``, adding one vector to every real frame of a clip (a different table, wall,
     lighting offset) does not change the output; without it, it does."""
@@ -237,6 +257,28 @@ def test_centred_features_ignore_the_static_scene() -> None:
         with torch.inference_mode():
             same = torch.allclose(model(f, m, x), model(shifted, m, x), atol=1e-5)
         assert same == center
+
+
+def test_uncentred_cells_keep_what_stays_in_them() -> None:
+    """With ``uncentred=1`` a shift of the grid cells is still centred away, one of the last cell
+    (the hand window) is not."""
+    data = synthetic_set(4, seed=8)
+    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)  # 24 values: 8 channels x 3 cells
+    x, _ = encode_targets(VOCAB, data.commands[:4], max_words=10)
+    last = (torch.arange(24) % 3 == 2).float()
+    shift = torch.randn(4, 1, 24) * m[..., None]
+    torch.manual_seed(0)
+    cfg = ModelConfig(
+        vocab_size=len(VOCAB), arch="cellattention", feature_dim=24, hidden=16, embed=8, n_frames=12,
+        center=True, cells=3, proj=4, uncentred=1,
+    )  # fmt: skip
+    model = Captioner(cfg).eval()
+    with torch.inference_mode():
+        out = model(f, m, x)
+        assert torch.allclose(out, model(f + shift * (1 - last), m, x), atol=1e-5)
+        assert not torch.allclose(out, model(f + shift * last, m, x), atol=1e-3)
+    with pytest.raises(ValueError, match="uncentred"):
+        ModelConfig(vocab_size=len(VOCAB), feature_dim=24, cells=3, uncentred=4)
 
 
 @pytest.mark.parametrize("arch", ["attention", "cellattention"])

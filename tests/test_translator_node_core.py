@@ -234,6 +234,31 @@ def test_pipeline_translates_each_clip_in_order_with_mixed_sizes() -> None:
     assert a.latency_s >= 0
 
 
+def test_pipeline_resets_per_clip_state_between_clips() -> None:
+    """A stateful extractor (the hand tracker's) sees each clip start fresh: ``on_clip_end`` runs
+    after a clip's last frames and before the next clip's first."""
+    got = _Collect()
+    log: list[str] = []
+
+    def extract(frames: np.ndarray) -> np.ndarray:
+        log.extend(f"f{int(f[0, 0, 0])}" for f in frames)
+        return _extract(frames)
+
+    pipe = FeaturePipeline(
+        extract, _translate, ClipConfig(feature_batch=2, min_clip_frames=1), got, on_clip_end=lambda: log.append("|")
+    )
+    try:
+        for v in (1, 2, 3):
+            pipe.put_frame(_frame(v))
+        pipe.put_end(ClipEnd("a", CLIP_END, 0.0, 3))
+        pipe.put_frame(_frame(4))
+        pipe.put_end(ClipEnd("b", CLIP_END, 0.0, 1))
+        got.wait(2)
+    finally:
+        pipe.close()
+    assert log == ["f1", "f2", "f3", "|", "f4", "|"]
+
+
 def test_pipeline_reports_empty_and_too_short() -> None:
     got = _Collect()
     pipe = FeaturePipeline(_extract, _translate, ClipConfig(min_clip_frames=3), got)

@@ -326,6 +326,8 @@ class FeaturePipeline:
         config: batch size, queue bound and minimum clip length.
         on_result: receives each :class:`ClipResult`.
         clock: monotonic time in seconds.
+        on_clip_end: called on the worker thread after each clip, before the next clip's frames
+            reach ``extract`` (e.g. :meth:`v2c_translator.features.FeatureStream.reset`).
     """
 
     def __init__(
@@ -335,8 +337,10 @@ class FeaturePipeline:
         config: ClipConfig,
         on_result: Callable[[ClipResult], None],
         clock: Callable[[], float] = time.monotonic,
+        on_clip_end: Callable[[], None] | None = None,
     ):
         self._extract, self._translate = extract, translate
+        self._on_clip_end = on_clip_end
         self.config = config
         self._on_result = on_result
         self._clock = clock
@@ -437,6 +441,8 @@ class FeaturePipeline:
             if end is not None:
                 self._finish(clip, end)
                 clip = _Clip()
+                if self._on_clip_end is not None:
+                    self._on_clip_end()
 
     def _features(self, clip: _Clip, frames: list[np.ndarray]) -> None:
         t0 = self._clock()

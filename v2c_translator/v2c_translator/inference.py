@@ -23,7 +23,8 @@ import torch
 from v2c_common.language import WORDS
 from v2c_common.vocabulary import Vocabulary
 from v2c_translator.dataset.loader import sample_uniform
-from v2c_translator.features import EXTRACTORS, FeatureExtractor
+from v2c_translator.features import EXTRACTORS, FeatureExtractor, FeatureStream
+from v2c_translator.hand_crop import hand_boxes
 from v2c_translator.models import Captioner, ModelConfig, beam_decode, greedy_decode
 
 FORMAT = "v2c-translator/1"
@@ -196,7 +197,8 @@ class Translator:
             feature_dim=EXTRACTORS[extractor].dim,
             hidden=hidden,
             embed=hidden,
-            cells=EXTRACTORS[extractor].grid ** 2,
+            cells=EXTRACTORS[extractor].cells,
+            uncentred=1 if EXTRACTORS[extractor].hand else 0,
         )
         save_model(model_dir, Captioner(cfg), vocab, extractor, metrics={}, extra={"trained": False, "seed": seed})
         return cls.load(model_dir)
@@ -206,9 +208,16 @@ class Translator:
         """The pretrained CNN (loaded on first use)."""
         return FeatureExtractor(self.extractor_name, device=self.device)
 
-    def extract(self, frames: np.ndarray) -> np.ndarray:
-        """``(T, H, W, 3)`` uint8 RGB frames of any size → ``(T, feature_dim)`` float32 features (batched)."""
-        return self.extractor(frames)
+    def extract(self, frames: np.ndarray, boxes: np.ndarray | None = None) -> np.ndarray:
+        """``(T, H, W, 3)`` uint8 RGB frames of any size → ``(T, feature_dim)`` float32 features (batched).
+
+        ``boxes``: the hand windows of a ``-hand`` extractor (default: tracked over ``frames``, taken as one clip).
+        """
+        return self.extractor(frames, boxes)
+
+    def stream(self) -> FeatureStream:
+        """A per-clip feature stream for frames that come in batches (the node's); reset it between clips."""
+        return FeatureStream(self.extractor)
 
     def _prepare(self, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """All of a clip's ``(T, D)`` features → ``(n, D)`` uniformly sampled and padded, ``(n,)`` mask."""
@@ -259,5 +268,6 @@ class Translator:
             raise ValueError(
                 f"frames must be a non-empty (T, H, W, 3) uint8 array, got shape {getattr(frames, 'shape', None)}"
             )
-        picked = frames[sample_uniform(len(frames), self.n_frames)]
-        return self.translate_features(self.extract(picked), beam)
+        picked = sample_uniform(len(frames), self.n_frames)
+        boxes = hand_boxes(frames)[picked] if self.extractor.hand else None  # tracked over every frame
+        return self.translate_features(self.extract(frames[picked], boxes), beam)

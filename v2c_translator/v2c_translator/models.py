@@ -68,6 +68,8 @@ class ModelConfig:
         proj: if > 0, a linear map shared by every cell takes its channels to ``proj`` values
             (with a ReLU) before the encoder, which then reads ``cells * proj`` values per frame
             (what one channel means does not depend on where it is seen: fewer parameters to learn).
+        uncentred: the last this many cells are left out of ``center`` (the hand window of the
+            ``-hand`` extractors: what it shows all clip long is the object, not the scene).
     """
 
     vocab_size: int
@@ -83,6 +85,7 @@ class ModelConfig:
     center: bool = False
     cells: int = 1
     proj: int = 0
+    uncentred: int = 0
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
@@ -93,6 +96,8 @@ class ModelConfig:
             raise ValueError(f"sizes must be positive (and vocab_size > 4): {self}")
         if self.cells < 1 or self.feature_dim % self.cells or self.proj < 0:
             raise ValueError(f"feature_dim {self.feature_dim} must split into cells={self.cells}; proj >= 0")
+        if not 0 <= self.uncentred <= self.cells:
+            raise ValueError(f"uncentred must be in 0..cells={self.cells}, got {self.uncentred}")
 
     @property
     def encoder_input(self) -> int:
@@ -149,6 +154,9 @@ class Captioner(nn.Module):
         maskf = mask.to(feats.dtype)
         if self.cfg.center:
             mean = (feats * maskf[..., None]).sum(1, keepdim=True) / maskf.sum(1)[:, None, None]
+            if self.cfg.uncentred:  # channel-major: value i belongs to cell i % cells
+                cell = torch.arange(feats.shape[-1], device=feats.device) % self.cfg.cells
+                mean = mean * (cell < self.cfg.cells - self.cfg.uncentred)
             feats = (feats - mean) * maskf[..., None]
         feats = self.dropout(feats)
         b, n, _ = feats.shape

@@ -215,11 +215,13 @@ class TranslatorNode(Node):
         self.command_pub = self.create_publisher(String, topics.COMMAND, topics.RELIABLE_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, topics.TRANSLATOR_STATUS, topics.RELIABLE_QOS)
         beam = self.config.beam_width
+        stream = self.translator.stream()  # follows the hand from frame to frame within a clip
         self.pipeline = FeaturePipeline(
-            self.translator.extract,
+            stream,
             lambda feats: self.translator.translate_features(feats, beam=beam),
             self.config.clip,
             self._on_result,
+            on_clip_end=stream.reset,
         )
         self.clips_translated = 0
         self.create_subscription(

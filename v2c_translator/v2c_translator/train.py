@@ -43,7 +43,7 @@ class TrainConfig:
             ``ROOT:split`` (another dataset, e.g. the SIM-V2C ``hard`` corpus; reported as ``<name>:split``).
         n_frames: frames per clip.
         hidden, embed, dropout, center, proj: see :class:`~v2c_translator.models.ModelConfig`
-            (its ``cells`` come from the extractor's grid).
+            (its ``cells`` come from the extractor: grid cells, plus the hand window, never centred).
         lr: Adam learning rate. batch_size: clips per step.
         max_epochs, patience: epoch budget and early-stopping patience (epochs).
         max_words: longest command, EOC included.
@@ -232,7 +232,7 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     model_cfg = ModelConfig(
         vocab_size=len(vocab), arch=cfg.arch, rnn=cfg.rnn, feature_dim=EXTRACTORS[cfg.extractor].dim, hidden=cfg.hidden,
         embed=cfg.embed, n_frames=cfg.n_frames, max_words=cfg.max_words, dropout=cfg.dropout, center=cfg.center,
-        cells=EXTRACTORS[cfg.extractor].grid ** 2, proj=cfg.proj,
+        cells=EXTRACTORS[cfg.extractor].cells, proj=cfg.proj, uncentred=1 if EXTRACTORS[cfg.extractor].hand else 0,
     )  # fmt: skip
     model, history, best = fit(
         model_cfg, vocab, splits[cfg.train_split], splits[cfg.val_split], lr=cfg.lr, batch_size=cfg.batch_size,

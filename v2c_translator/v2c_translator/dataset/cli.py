@@ -3,7 +3,7 @@
     v2c-dataset generate --clips 2400 --seed 0 --workers 2 --preset standard [--out DIR]
         [--val-fraction F] [--test-fraction F]
     v2c-dataset stats DIR [--json PATH]
-    v2c-dataset sheet DIR [--out-dir DIR] [--clips 24]
+    v2c-dataset sheet DIR [--out-dir DIR] [--clips 24] [--hands]
 
 ``generate`` resumes an interrupted run in the same ``--out`` (finished videos are kept).
 """
@@ -22,7 +22,8 @@ import numpy as np
 from v2c_common.annotations import AnnotationError, read_annotations
 from v2c_common.language import CommandParseError, parse
 from v2c_translator.dataset.generate import DEFAULT_ANNOTATIONS, PRESETS, SPLITS, data_root, generate_corpus
-from v2c_translator.dataset.loader import ClipError, IITV2CDataset, read_clip_frames
+from v2c_translator.dataset.loader import ClipError, IITV2CDataset, sample_uniform
+from v2c_translator.hand_crop import crop, hand_boxes
 
 
 def dataset_stats(root: Path) -> dict:
@@ -87,6 +88,23 @@ def _print_stats(stats: dict) -> None:
         )
 
 
+def _sheet(
+    root: Path, split: str, clips: int, columns: int, cell: tuple[int, int]
+) -> tuple[IITV2CDataset, np.ndarray, np.ndarray]:
+    """The split, the indices of ``clips`` clips spread over it, and a blank sheet of ``columns``
+    cells of ``cell`` (w, h) px per row for them.
+
+    Raises:
+        ClipError: the split has no clips.
+    """
+    ds = IITV2CDataset(root, split)
+    if not len(ds):
+        raise ClipError(f"{root}/{split}.txt has no clips")
+    picks = np.unique(np.linspace(0, len(ds) - 1, min(clips, len(ds))).round().astype(int))
+    rows = (len(picks) + columns - 1) // columns
+    return ds, picks, np.full((rows * cell[1] + 4, columns * cell[0] + 4, 3), 245, np.uint8)
+
+
 def contact_sheet(
     root: Path, split: str, clips: int = 24, columns: int = 3, thumb: tuple[int, int] = (160, 120)
 ) -> np.ndarray:
@@ -96,20 +114,12 @@ def contact_sheet(
     Raises:
         ClipError: a clip's video is missing or too short (naming the clip).
     """
-    ds = IITV2CDataset(root, split)
-    if not len(ds):
-        raise ClipError(f"{root}/{split}.txt has no clips")
-    picks = np.unique(np.linspace(0, len(ds) - 1, min(clips, len(ds))).round().astype(int))
     tw, th = thumb
     cell_w, cell_h = 3 * tw + 8, th + 34
-    rows = (len(picks) + columns - 1) // columns
-    sheet = np.full((rows * cell_h + 4, columns * cell_w + 4, 3), 245, np.uint8)
+    ds, picks, sheet = _sheet(root, split, clips, columns, (cell_w, cell_h))
     for n, i in enumerate(picks):
         a = ds.annotations[int(i)]
-        try:
-            frames = read_clip_frames(ds.video_path(a), a.start, a.end)
-        except ClipError as e:
-            raise ClipError(f"clip {a.clip_id!r}: {e}") from e
+        frames = ds.clip_frames(int(i))
         r, c = divmod(n, columns)
         x0, y0 = 4 + c * cell_w, 4 + r * cell_h
         for k, j in enumerate((0, len(frames) // 2, len(frames) - 1)):
@@ -127,6 +137,40 @@ def contact_sheet(
             1,
             cv2.LINE_AA,
         )
+    return sheet
+
+
+def hand_sheet(
+    root: Path, split: str, clips: int = 12, columns: int = 2, thumb: tuple[int, int] = (160, 120)
+) -> np.ndarray:
+    """What the ``-hand`` feature extractors see (RGB uint8): per clip its last frame with the hand
+    windows of four frames spread over the clip drawn on it (blue to red in time), then those four
+    windows as the CNN gets them, the command below.
+
+    Raises:
+        ClipError: a clip's video is missing or too short (naming the clip).
+    """
+    tw, th = thumb
+    cell_w, cell_h = tw + 4 * (th + 2) + 10, th + 22
+    ds, picks, sheet = _sheet(root, split, clips, columns, (cell_w, cell_h))
+    colours = [(40, 80, 255), (40, 200, 255), (255, 200, 40), (255, 40, 40)]
+    for n, i in enumerate(picks):
+        frames = ds.clip_frames(int(i))
+        boxes = hand_boxes(frames)
+        when = sample_uniform(len(frames), 4)
+        last = frames[-1].copy()
+        for (x0, y0, side), colour in zip(boxes[when], colours, strict=False):
+            cv2.rectangle(last, (int(x0), int(y0)), (int(x0 + side - 1), int(y0 + side - 1)), colour, 2)
+        r, c = divmod(n, columns)
+        x, y = 4 + c * cell_w, 4 + r * cell_h
+        sheet[y : y + th, x : x + tw] = cv2.resize(last, (tw, th), interpolation=cv2.INTER_AREA)
+        for k, window in enumerate(crop(frames[when], boxes[when], th)):
+            x1 = x + tw + 4 + k * (th + 2)
+            sheet[y : y + th, x1 : x1 + th] = window
+        cv2.putText(
+            sheet, ds.annotations[int(i)].command, (x, y + th + 15), cv2.FONT_HERSHEY_SIMPLEX, 0.45, (10, 10, 10), 1,
+            cv2.LINE_AA,
+        )  # fmt: skip
     return sheet
 
 
@@ -160,6 +204,9 @@ def _parser() -> argparse.ArgumentParser:
         "--out-dir", type=Path, default=None, help="where to write sheet_<split>.png (default: the dataset folder)"
     )
     c.add_argument("--clips", type=int, default=24, help="clips per sheet (default 24)")
+    c.add_argument(
+        "--hands", action="store_true", help="also hands_<split>.png: the hand windows the -hand extractors crop"
+    )
     return p
 
 
@@ -203,6 +250,10 @@ def main(argv: list[str] | None = None) -> int:
                 path = out_dir / f"sheet_{split}.png"
                 cv2.imwrite(str(path), cv2.cvtColor(contact_sheet(root, split, args.clips), cv2.COLOR_RGB2BGR))
                 print(f"{path}")
+                if args.hands:
+                    path = out_dir / f"hands_{split}.png"
+                    cv2.imwrite(str(path), cv2.cvtColor(hand_sheet(root, split, args.clips), cv2.COLOR_RGB2BGR))
+                    print(f"{path}")
     except (FileNotFoundError, ValueError, ClipError, AnnotationError, CommandParseError, RuntimeError) as e:
         print(f"v2c-dataset: error: {e}", file=sys.stderr)
         return 1

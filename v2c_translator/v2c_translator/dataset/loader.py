@@ -221,14 +221,24 @@ class IITV2CDataset:
             IndexError: ``index`` out of range.
             ClipError: missing video, range past the video's end or unreadable video, naming the clip.
         """
+        a = self.annotations[index]
+        frames = self.clip_frames(index)
+        frames, mask = pad_with_mean_frame(frames[sample_uniform(len(frames), self.n_frames)], self.n_frames)
+        return ClipSample(clip_id=a.clip_id, command=a.command, frames=frames, mask=mask)
+
+    def clip_frames(self, index: int) -> np.ndarray:
+        """Every frame of the clip at ``index``, ``(T, H, W, 3)`` uint8 RGB, before sampling.
+
+        Raises:
+            IndexError: ``index`` out of range.
+            ClipError: missing video, range past the video's end or unreadable video, naming the clip.
+        """
         if not -len(self) <= index < len(self):
             raise IndexError(f"index {index} out of range for {len(self)} clips")
         a = self.annotations[index]
         try:
-            frames = read_clip_frames(self.video_path(a), a.start, a.end)
+            return read_clip_frames(self.video_path(a), a.start, a.end)
         except ClipError as e:
             if a.clip_id in str(e):
                 raise
             raise ClipError(f"clip {a.clip_id!r}: {e}") from e
-        frames, mask = pad_with_mean_frame(frames[sample_uniform(len(frames), self.n_frames)], self.n_frames)
-        return ClipSample(clip_id=a.clip_id, command=a.command, frames=frames, mask=mask)
