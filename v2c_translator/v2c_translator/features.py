@@ -425,7 +425,7 @@ def cache_splits(
     """
     if not 0 <= shards[0] < shards[1]:
         raise ValueError(f"shard {shards[0]} of {shards[1]}: need 0 <= k < m")
-    from v2c_translator.dataset.loader import IITV2CDataset, pad_with_mean_frame, sample_uniform
+    from v2c_translator.dataset.loader import IITV2CDataset, sample_clip
 
     dataset = IITV2CDataset(dataset_root, split, n_frames=n_frames)
     folders = [cache_dir(e.name, dataset_root, split, n_frames) for e in extractors]
@@ -449,8 +449,7 @@ def cache_splits(
         if not todo or i % shards[1] != shards[0]:
             continue
         raw = dataset.clip_frames(i)
-        picked = sample_uniform(len(raw), n_frames)
-        frames, masks[i] = pad_with_mean_frame(raw[picked], n_frames)
+        frames, masks[i], picked = sample_clip(raw, n_frames)
         boxes = None
         if any(extractors[k].hand for k in todo):  # the hand is tracked over every frame, as in the node
             boxes = np.zeros((n_frames, 3), dtype=np.int64)

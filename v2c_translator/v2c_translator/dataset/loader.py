@@ -75,6 +75,15 @@ def sample_uniform(num_frames: int, n: int) -> np.ndarray:
     return np.round(np.linspace(0, num_frames - 1, n)).astype(np.int64)
 
 
+def sample_clip(frames: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All of a clip's ``(T, H, W, 3)`` uint8 frames → the model's input: ``n`` uniformly sampled
+    frames mean-padded to ``n`` (:func:`sample_uniform`, :func:`pad_with_mean_frame`), their
+    ``(n,)`` mask, and the sampled indices into ``frames``."""
+    picked = sample_uniform(len(frames), n)
+    padded, mask = pad_with_mean_frame(frames[picked], n)
+    return padded, mask, picked
+
+
 def pad_with_mean_frame(frames: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """Pad ``(T, H, W, 3)`` uint8 frames (``1 <= T <= n``) to ``n`` frames with the ImageNet mean frame.
 
@@ -223,7 +232,7 @@ class IITV2CDataset:
         """
         a = self.annotations[index]
         frames = self.clip_frames(index)
-        frames, mask = pad_with_mean_frame(frames[sample_uniform(len(frames), self.n_frames)], self.n_frames)
+        frames, mask, _ = sample_clip(frames, self.n_frames)
         return ClipSample(clip_id=a.clip_id, command=a.command, frames=frames, mask=mask)
 
     def clip_frames(self, index: int) -> np.ndarray:
