@@ -1,5 +1,6 @@
-"""Translator benchmark: CNN features per second for each extractor, decode latency (greedy, beam 3),
-and one 30-frame clip end to end (features + decode), on the CPU threads given (default 2).
+"""Translator benchmark: CNN features per second for each extractor in each runtime (ONNX Runtime,
+the default, and PyTorch, its peer in the same run), decode latency (greedy, beam 3), and one
+30-frame clip end to end (features + decode) in each runtime, on the CPU threads given (default 2).
 
 Usage: ``python bench/bench_translator.py [--threads 2] [--model DIR] [--repeats 5]``. Without
 ``--model`` (or when the folder is missing) an untrained paper-sized model is used: decode time
@@ -18,7 +19,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from v2c_translator.features import EXTRACTORS, FeatureExtractor
+from v2c_translator.features import EXTRACTORS, RUNTIMES, FeatureExtractor, load_backbone
 from v2c_translator.inference import Translator
 from v2c_translator.translate_cli import default_model_dir
 
@@ -44,22 +45,27 @@ def main() -> None:
     clip = rng.integers(0, 256, (30, 240, 320, 3), dtype=np.uint8)  # SIM-V2C frame size
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; clip of 30 frames 320x240 RGB")
 
-    print("\n| extractor | input px | features/s | ms per 30-frame clip |\n|---|---|---|---|")
+    print(
+        "\n| extractor | input px | onnxruntime frames/s | torch frames/s | onnxruntime / torch |\n|---|---|---|---|---|"
+    )
     for name, spec in EXTRACTORS.items():
-        ext = FeatureExtractor(name, batch_size=30)
-        s = _median_s(lambda e=ext: e(clip), args.repeats)
+        net = load_backbone(name)
+        rate = {}
+        for runtime in RUNTIMES:  # the two runtimes alternate per extractor: the same machine noise for both
+            ext = FeatureExtractor(name, batch_size=30, net=net, runtime=runtime)
+            rate[runtime] = 30 / _median_s(lambda e=ext: e(clip), args.repeats)
         size = f"{spec.image_size}" + (f" + {spec.hand} (hand)" if spec.hand else "")
-        print(f"| {name} | {size} | {30 / s:.1f} | {1000 * s:.0f} |")
+        ort, pt = rate["onnxruntime"], rate["torch"]
+        print(f"| {name} | {size} | {ort:.1f} | {pt:.1f} | {ort / pt:.2f} |")
 
     model_dir = args.model or default_model_dir()
     with tempfile.TemporaryDirectory() as tmp:
-        if (model_dir / "config.json").is_file():
-            tr, what = Translator.load(model_dir), str(model_dir)
-        else:
-            tr, what = (
-                Translator.create_untrained(Path(tmp) / "untrained"),
-                "untrained paper LSTM-512 (no model folder)",
-            )
+        untrained = not (model_dir / "config.json").is_file()
+        if untrained:
+            model_dir = Path(tmp) / "untrained"
+            Translator.create_untrained(model_dir)
+        what = "untrained paper LSTM-512 (no model folder)" if untrained else str(model_dir)
+        tr = Translator.load(model_dir)
         feats = tr.extract(clip)
         print(
             f"\nmodel: {what} ({tr.model.cfg.arch} {tr.model.cfg.rnn}, hidden {tr.model.cfg.hidden}, {tr.extractor_name})"
@@ -69,9 +75,13 @@ def main() -> None:
             s = _median_s(lambda b=beam: tr.translate_features(feats, beam=b), args.repeats)
             t = tr.translate_features(feats, beam=beam)
             print(f"| decode, {'greedy' if beam == 1 else f'beam {beam}'} | {1000 * s:.1f} | {len(t.tokens)} words |")
-        s = _median_s(lambda: tr.translate_frames(clip), args.repeats)
-        verdict = "meets" if s <= 1.0 else "misses"
-        print(f"| end to end: 30 frames -> features -> greedy command | {1000 * s:.0f} | {verdict} the 1 s target |")
+        for runtime in RUNTIMES:
+            rt = Translator.load(model_dir, runtime=runtime)
+            s = _median_s(lambda t=rt: t.translate_frames(clip), args.repeats)
+            verdict = "meets" if s <= 1.0 else "misses"
+            print(
+                f"| end to end ({runtime}): 30 frames -> features -> greedy command | {1000 * s:.0f} | {verdict} the 1 s target |"
+            )
 
 
 if __name__ == "__main__":

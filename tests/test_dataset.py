@@ -151,6 +151,26 @@ def test_generate_twice_identical_and_resume(tmp_path: Path, iit_v2c_dev: Path) 
     with pytest.raises(ValueError, match="other settings"):
         generate_corpus(SMALL, 8, b, annotation_path=iit_v2c_dev)
 
+    # growth: the 6-clip corpus is the 12-clip one's first video, rendered identically; given the
+    # second video (as a resumed run would be), growing it to 12 clips gives the 12-clip files
+    c = tmp_path / "c"
+    generate_corpus(replace(SMALL, clips=6), 7, c, annotation_path=iit_v2c_dev)
+    assert sorted(p.stem for p in (c / "videos").glob("*.avi")) == [videos[0].stem]
+    assert all(files_a[k] == v for k, v in _files(c).items() if k.startswith(("videos/", "meta/")))
+    for k, v in files_a.items():
+        if k.startswith(("videos/", "meta/")) and videos[1].stem in k:
+            (c / k).write_bytes(v)
+    generate_corpus(SMALL, 7, c, annotation_path=iit_v2c_dev)
+    assert _files(c) == files_a
+    with pytest.raises(ValueError, match="grow, not shrink"):
+        generate_corpus(replace(SMALL, clips=6), 7, c, annotation_path=iit_v2c_dev)
+    cut = tmp_path / "cut"  # 4 clips end in a video cut short: not a prefix of the 12-clip corpus
+    cut.mkdir()
+    settings = {"format": "sim-v2c/1", "seed": 7, "config": asdict(replace(SMALL, clips=4))}
+    (cut / "settings.json").write_text(json.dumps(settings, sort_keys=True) + "\n")
+    with pytest.raises(ValueError, match="cut short"):
+        generate_corpus(SMALL, 7, cut, annotation_path=iit_v2c_dev)
+
     # the loader reads it; metadata and audit are there for every clip
     records = {s: read_annotations(a / f"{s}.txt") for s in SPLITS}
     split_of_video = {}

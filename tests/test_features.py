@@ -15,6 +15,7 @@ from v2c_translator.dataset.loader import IMAGENET_MEAN_RGB, IITV2CDataset, pad_
 from v2c_translator.features import (
     EXTRACTORS,
     FEATURE_DIM,
+    HAND_INPUT,
     FeatureExtractor,
     FeatureStream,
     cache_dir,
@@ -22,6 +23,7 @@ from v2c_translator.features import (
     cache_splits,
     extractors,
     main,
+    onnx_session,
 )
 from v2c_translator.hand_crop import hand_boxes
 
@@ -73,6 +75,48 @@ def test_features_shape_batching_and_any_input_size(lite0: FeatureExtractor) -> 
     assert np.allclose(f, one_by_one, atol=1e-4)
     assert lite0(skimage.data.chelsea()[None]).shape == (1, FEATURE_DIM)  # 300x451, non-square
     assert not np.allclose(f[0], f[1])
+
+
+def test_onnx_runtime_computes_the_torch_maps_from_a_graph_exported_once(tmp_path, monkeypatch) -> None:
+    """The default runtime (ONNX Runtime) and PyTorch give the same maps, at the network's input
+    size and at the hand window's; the graph is exported once per weights and read back after."""
+    monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
+    monkeypatch.delenv("V2C_RUNTIME", raising=False)
+    ort = FeatureExtractor("efficientnet-lite0-grid3-hand", batch_size=4)
+    assert ort.runtime == "onnxruntime"
+    pt = FeatureExtractor("efficientnet-lite0-grid3-hand", batch_size=4, net=ort.net, runtime="torch")
+    assert not ort.shares_maps_with(pt)  # different runtimes: each runs its own pass
+    frames = np.random.default_rng(3).integers(0, 256, (6, 120, 160, 3), dtype=np.uint8)
+    for size in (None, HAND_INPUT):
+        a, b = ort.maps(frames, size)[0], pt.maps(frames, size)[0]
+        assert a.shape == b.shape and a.dtype == torch.float32
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(ort(frames), pt(frames), rtol=1e-4, atol=1e-4)
+    files = list((tmp_path / "cache" / "onnx").glob("*.onnx"))
+    assert len(files) == 1
+    stamp = files[0].stat().st_mtime_ns
+    again = FeatureExtractor("efficientnet-lite0", batch_size=4)  # a new network object, the same weights
+    assert onnx_session(again.net) is not onnx_session(ort.net)
+    np.testing.assert_array_equal(again(frames), FeatureExtractor("efficientnet-lite0", net=ort.net)(frames))
+    assert list((tmp_path / "cache" / "onnx").glob("*.onnx")) == files and files[0].stat().st_mtime_ns == stamp
+    torch.manual_seed(0)
+    from efficientnet_lite_pytorch import EfficientNet
+
+    other = FeatureExtractor("efficientnet-lite0", net=EfficientNet.from_name("efficientnet-lite0").eval())
+    assert not np.allclose(other(frames), again(frames), atol=1e-2)  # other weights: another graph
+    assert len(list((tmp_path / "cache" / "onnx").glob("*.onnx"))) == 2
+
+
+def test_runtime_choice_and_its_errors(monkeypatch, lite0: FeatureExtractor) -> None:
+    monkeypatch.setenv("V2C_RUNTIME", "torch")
+    assert FeatureExtractor("efficientnet-lite0", net=lite0.net).runtime == "torch"
+    monkeypatch.setenv("V2C_RUNTIME", "tensorrt")
+    with pytest.raises(ValueError, match="V2C_RUNTIME='tensorrt'"):
+        FeatureExtractor("efficientnet-lite0", net=lite0.net)
+    with pytest.raises(ValueError, match="unknown runtime 'tvm'"):
+        FeatureExtractor("efficientnet-lite0", net=lite0.net, runtime="tvm")
+    with pytest.raises(ValueError, match="runs on the CPU"):
+        FeatureExtractor("efficientnet-lite0", device="cuda", net=lite0.net, runtime="onnxruntime")
 
 
 def test_grid_pooling_layout_and_it_tells_a_mirrored_frame_apart(lite0: FeatureExtractor) -> None:
@@ -168,6 +212,15 @@ def test_cache_split_writes_then_reuses_the_cache(tmp_path, monkeypatch, lite0: 
     os.utime(frame, ns=(frame.stat().st_atime_ns, frame.stat().st_mtime_ns + 10**9))  # coarse-mtime file systems
     changed = cache_split(tmp_path / "ds", "train", lite0, n_frames=8, progress=False)
     assert not np.allclose(changed.features[0], fs.features[0]) and np.array_equal(changed.features[1], fs.features[1])
+    # features computed by another runtime are computed again (they differ in the last bits)
+    passes = []
+    pt = FeatureExtractor("efficientnet-lite0", batch_size=4, net=lite0.net, runtime="torch")
+    assert pt.padding_feature.shape == (FEATURE_DIM,)  # computed before counting
+    forward = pt.maps
+    monkeypatch.setattr(pt, "maps", lambda f: passes.append(len(f)) or forward(f))
+    by_torch = cache_split(tmp_path / "ds", "train", pt, n_frames=8, progress=False)
+    assert passes == [5, 5, 5]
+    np.testing.assert_allclose(by_torch.features, changed.features, rtol=2e-3, atol=2e-3)
 
 
 def test_extractors_of_one_backbone_share_one_forward_pass(tmp_path, monkeypatch, lite0: FeatureExtractor) -> None:

@@ -153,24 +153,28 @@ class Translator:
         feature_dim: per-frame feature width (1280).
     """
 
-    def __init__(self, model: Captioner, vocab: Vocabulary, config: dict, device: str = "cpu"):
+    def __init__(
+        self, model: Captioner, vocab: Vocabulary, config: dict, device: str = "cpu", runtime: str | None = None
+    ):
         self.model = model.eval()
         self.vocab = vocab
         self.config = config
         self.device = device
+        self.runtime = runtime
         self.extractor_name: str = config["extractor"]
         self.n_frames: int = model.cfg.n_frames
         self.feature_dim: int = model.cfg.feature_dim
 
     @classmethod
-    def load(cls, model_dir: str | Path, device: str = "cpu") -> Translator:
-        """Load a model folder written by :func:`save_model`.
+    def load(cls, model_dir: str | Path, device: str = "cpu", runtime: str | None = None) -> Translator:
+        """Load a model folder written by :func:`save_model`; ``runtime`` runs the CNN (see
+        :class:`~v2c_translator.features.FeatureExtractor`; default ONNX Runtime on the CPU).
 
         Raises:
             ModelLoadError: missing folder or file, malformed config, corrupt weights, vocabulary mismatch.
         """
         model, vocab, config = load_captioner(model_dir, device)
-        return cls(model, vocab, config, device)
+        return cls(model, vocab, config, device, runtime)
 
     @classmethod
     def create_untrained(
@@ -206,7 +210,7 @@ class Translator:
     @cached_property
     def extractor(self) -> FeatureExtractor:
         """The pretrained CNN (loaded on first use)."""
-        return FeatureExtractor(self.extractor_name, device=self.device)
+        return FeatureExtractor(self.extractor_name, device=self.device, runtime=self.runtime)
 
     def extract(self, frames: np.ndarray, boxes: np.ndarray | None = None) -> np.ndarray:
         """``(T, H, W, 3)`` uint8 RGB frames of any size → ``(T, feature_dim)`` float32 features (batched).

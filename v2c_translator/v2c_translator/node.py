@@ -87,6 +87,8 @@ class TranslatorConfig:
         model_dir: folder of a trained translator model ("" = ``$V2C_MODEL`` or the committed
             ``models/translator``, as ``v2c-translate``).
         device: torch device for the CNN and the decoder.
+        runtime: what runs the CNN: ``onnxruntime`` (CPU only) or ``torch``; "" = ``$V2C_RUNTIME``,
+            else ONNX Runtime on the CPU and PyTorch on other devices.
         n_frames: frames the clip's features are sampled to (0 = the model's own n; any other value
             must equal it, the encoder was trained for that length).
         beam_width: 1 = greedy decoding, more = beam search.
@@ -95,6 +97,7 @@ class TranslatorConfig:
 
     model_dir: str = ""
     device: str = "cpu"
+    runtime: str = ""
     n_frames: int = 0
     beam_width: int = 1
     clip: ClipConfig = field(default_factory=ClipConfig)
@@ -122,6 +125,7 @@ PARAMETERS: dict[str, tuple[str, dict[str, Any]]] = {
         _STR,
     ),
     "device": ("torch device, e.g. cpu or cuda", _STR),
+    "runtime": ("what runs the CNN: onnxruntime or torch; empty = $V2C_RUNTIME, else onnxruntime on the CPU", _STR),
     "n_frames": ("frames each clip is sampled to; 0 = the model's own n", _int(0, 1000)),
     "beam_width": ("decoder beam width; 1 = greedy", _int(1, 20)),
     "idle_gap_s": ("a clip ends after this many seconds without frames", _float(0.05, 60.0)),
@@ -184,7 +188,7 @@ def load_translator(cfg: TranslatorConfig) -> Any:
 
     model_dir = cfg.model_dir or str(default_model_dir())
     try:
-        tr = Translator.load(model_dir, device=cfg.device)
+        tr = Translator.load(model_dir, device=cfg.device, runtime=cfg.runtime or None)
     except ModelLoadError as e:
         raise StartupError(f"cannot load the translator model: {e}") from e
     if cfg.n_frames and cfg.n_frames != tr.n_frames:

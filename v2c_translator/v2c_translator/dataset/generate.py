@@ -17,7 +17,8 @@ Layout written (IIT-V2C's)::
     <out>/meta/<clip_id>.json           per clip: seeds, objects, hand trajectories, object poses, audit
     <out>/meta/<video_id>.video.json    per video: its records and failure counts (written last:
                                         the video is complete; a resumed run skips it)
-    <out>/settings.json                 seed and config (a resumed run must match them)
+    <out>/settings.json                 seed and config (a resumed run must match them; a larger
+                                        ``clips`` grows the corpus: its first videos stay as they are)
     <out>/generation.json               settings and totals (clips per split, failures, frames)
 
 Units: metres, radians, seconds, frames at ``fps``. World: Z up, table centre at the origin,
@@ -1408,6 +1409,31 @@ def video_done(out: Path, plan: VideoPlan) -> dict | None:
     return json.loads(marker.read_text())
 
 
+def _check_growth(before: dict, settings: dict, plans: list[VideoPlan], annotation_path: Path, out: Path) -> None:
+    """Allow ``out``'s corpus (settings ``before``) to grow into the one of ``settings`` and ``plans``.
+
+    A corpus's first videos do not depend on its clip count (each video draws from its own seed),
+    so a corpus with the same seed and config but fewer clips is a prefix of the larger one, as
+    long as its last video is complete: then growing it renders only the new videos and gives the
+    files a fresh run of the larger corpus gives.
+
+    Raises:
+        ValueError: another seed or config, fewer clips, or a last video that is cut short.
+    """
+    other = {**before, "config": {**before.get("config", {}), "clips": settings["config"]["clips"]}}
+    if json.dumps(other, sort_keys=True) != json.dumps(settings, sort_keys=True):
+        raise ValueError(f"{out}: holds a corpus with other settings ({out / 'settings.json'}); use another --out")
+    old_clips = int(before["config"]["clips"])
+    if old_clips > settings["config"]["clips"]:
+        raise ValueError(f"{out}: holds {old_clips} clips; a corpus can grow, not shrink; use another --out")
+    old = plan_corpus(config_from_settings(before), int(before["seed"]), annotation_path)
+    if [p.commands for p in old] != [p.commands for p in plans[: len(old)]]:
+        raise ValueError(
+            f"{out}: its {old_clips} clips end in a video cut short (not a multiple of clips_per_video), "
+            "so it is not a prefix of the larger corpus; use another --out"
+        )
+
+
 def generate_corpus(
     config: GeneratorConfig,
     seed: int,
@@ -1430,16 +1456,17 @@ def generate_corpus(
         The summary written to ``<out>/generation.json`` (clips per split, failures per verb ...).
 
     Raises:
-        ValueError: ``out`` holds a corpus generated with another seed or config.
+        ValueError: ``out`` holds a corpus generated with another seed or config (it may hold the
+            same corpus with fewer clips: that one grows, see :func:`_check_growth`).
     """
     out.mkdir(parents=True, exist_ok=True)
     settings = {"format": "sim-v2c/1", "seed": seed, "config": asdict(config)}
     settings_path = out / "settings.json"
     text = json.dumps(settings, sort_keys=True) + "\n"
-    if settings_path.exists() and settings_path.read_text() != text:
-        raise ValueError(f"{out}: holds a corpus with other settings ({settings_path}); use another --out")
-    _atomic_write(settings_path, text)
     plans = plan_corpus(config, seed, annotation_path)
+    if settings_path.exists() and settings_path.read_text() != text:
+        _check_growth(json.loads(settings_path.read_text()), settings, plans, annotation_path, out)
+    _atomic_write(settings_path, text)
     videos: dict[int, dict] = {}
     todo = []
     for plan in plans:
