@@ -107,6 +107,14 @@ def test_onnx_runtime_computes_the_torch_maps_from_a_graph_exported_once(tmp_pat
     assert len(list((tmp_path / "cache" / "onnx").glob("*.onnx"))) == 2
 
 
+def test_onnx_graph_runs_from_memory_when_the_cache_cannot_be_written(tmp_path, monkeypatch, lite0) -> None:
+    (tmp_path / "a_file").write_text("")
+    monkeypatch.setenv("V2C_DATA", str(tmp_path / "a_file" / "cache"))  # mkdir under a file fails
+    ext = FeatureExtractor("efficientnet-lite0", batch_size=4)
+    frames = np.random.default_rng(4).integers(0, 256, (2, 64, 64, 3), dtype=np.uint8)
+    np.testing.assert_allclose(ext(frames), lite0(frames), rtol=1e-4, atol=1e-4)
+
+
 def test_runtime_choice_and_its_errors(monkeypatch, lite0: FeatureExtractor) -> None:
     monkeypatch.setenv("V2C_RUNTIME", "torch")
     assert FeatureExtractor("efficientnet-lite0", net=lite0.net).runtime == "torch"
