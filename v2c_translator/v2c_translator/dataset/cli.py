@@ -1,6 +1,6 @@
 """``v2c-dataset``: generate SIM-V2C, print statistics of an IIT-V2C-format dataset, draw contact sheets.
 
-    v2c-dataset generate --clips 2400 --seed 0 --workers 2 --preset standard [--out DIR]
+    v2c-dataset generate --clips 3600 --seed 0 --workers 2 --preset standard [--out DIR]
         [--val-fraction F] [--test-fraction F]
     v2c-dataset stats DIR [--json PATH]
     v2c-dataset sheet DIR [--out-dir DIR] [--clips 24] [--hands]
@@ -21,7 +21,14 @@ import numpy as np
 
 from v2c_common.annotations import AnnotationError, read_annotations
 from v2c_common.language import CommandParseError, parse
-from v2c_translator.dataset.generate import DEFAULT_ANNOTATIONS, PRESETS, SPLITS, data_root, generate_corpus
+from v2c_translator.dataset.generate import (
+    DEFAULT_ANNOTATIONS,
+    PRESETS,
+    SPLITS,
+    GeneratorConfig,
+    data_root,
+    generate_corpus,
+)
 from v2c_translator.dataset.loader import ClipError, IITV2CDataset, sample_uniform
 from v2c_translator.hand_crop import crop, hand_boxes
 
@@ -178,7 +185,12 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="v2c-dataset", description="SIM-V2C generation, statistics and contact sheets")
     sub = p.add_subparsers(dest="cmd", required=True)
     g = sub.add_parser("generate", help="generate (or resume) a SIM-V2C corpus in IIT-V2C layout")
-    g.add_argument("--clips", type=int, default=2400, help="clips in the corpus (default 2400)")
+    g.add_argument(
+        "--clips",
+        type=int,
+        default=GeneratorConfig.clips,
+        help=f"clips in the corpus (default {GeneratorConfig.clips}); more than a corpus in --out holds grows it",
+    )
     g.add_argument("--seed", type=int, default=0, help="corpus seed (same seed, same files)")
     g.add_argument("--workers", type=int, default=2, help="rendering processes (default 2)")
     g.add_argument("--out", type=Path, default=None, help="output folder (default $V2C_DATA/sim_v2c_<preset>_s<seed>)")
