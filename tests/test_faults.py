@@ -81,7 +81,13 @@ def test_translator_killed_mid_stream_restarts_and_the_next_clips_are_translated
     assert probe.spin_until(idle, 60), [status_values(s) for s in statuses]
     caught = _reports(statuses)
     assert all(r["clip"].startswith("a_") for r in caught), caught
-    n_mid = n_old + sum(r["outcome"] == "translated" for r in caught)
+    # the new translator's own running total counts them all: a report it published before the
+    # probe's status subscription had matched its new publisher never reaches the probe (volatile
+    # durability), while the command of that clip may (the command topic matched first)
+    caught_total = int(status_values(statuses[-1])["total_translated"])
+    assert sum(r["outcome"] == "translated" for r in caught) <= caught_total, (caught, caught_total)
+    n_mid = n_old + caught_total
+    assert probe.spin_until(lambda: len(commands) >= n_mid, 30), ([c.data for c in commands], n_mid)
     statuses.clear()
     second = start_node("v2c_translator", "video_publisher", str(ds), "--split", "val", *stream)
     assert probe.spin_until(lambda: len(_reports(statuses)) >= 4, 120), (restarted.output(), second.output())
