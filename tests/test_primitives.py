@@ -379,6 +379,27 @@ def test_a_hand_travels_over_a_tall_object_in_its_way_before_it_goes_down() -> N
     assert "travel" not in {ph.label for ph in Reach(("left",), "orange", None, FAST).plan(clear)}
 
 
+def test_a_low_hand_whose_way_crosses_the_object_itself_rises_and_travels_over_it() -> None:
+    """The demo's seed 0: having put the milk box down, the right hand stood 1 cm above the
+    cup's top, beside it, and the way up to above the cup's pre-grasp pose crossed the cup (45 N
+    collision). The reach now rises straight up first and travels over it; from a hand high
+    above, the same reach keeps its direct way."""
+    from v2c_executor.primitives import LOWEST_FINGER, Reach, WorldView
+
+    cup = _round("cup", (0.476, -0.267), 0.04, 0.10, [], 2)
+    low = pin.SE3(np.eye(3), np.array([0.556, -0.17, TABLE_TOP + 0.115]))
+    view = WorldView(0.0, {"right": low}, {"right": low}, {"cup": cup})
+    moves = {ph.label: ph for ph in Reach(("right",), "cup", None, FAST).plan(view)}
+    assert list(moves)[:3] == ["rise", "travel", "above"]
+    rise = moves["rise"].goal(view)["right"].translation
+    np.testing.assert_allclose(rise[:2], low.translation[:2])
+    assert rise[2] >= TABLE_TOP + 0.10 + LOWEST_FINGER
+    assert moves["travel"].goal(view)["right"].translation[2] == pytest.approx(rise[2])
+    high = pin.SE3(np.eye(3), np.array([0.556, -0.17, TABLE_TOP + 0.4]))
+    view = WorldView(0.0, {"right": high}, {"right": high}, {"cup": cup})
+    assert [ph.label for ph in Reach(("right",), "cup", None, FAST).plan(view)] == ["above", "pre-grasp", "grasp"]
+
+
 def test_a_held_object_that_perception_lost_is_still_the_one_used(robot: KinematicModel) -> None:
     """The object in a hand may leave /v2c/objects (held in front of the body, out of the head
     camera's view): the next command on it grounds to the held object (no reach check, no lookup

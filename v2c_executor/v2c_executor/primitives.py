@@ -472,6 +472,9 @@ def hand_clearance(grasp: pin.SE3, others: list[DetectedObject]) -> float:
     return best
 
 
+RISE_MIN = 0.01
+"""A hand that must travel over an object's top and is more than this (m) below the travel height
+rises straight up to it before it moves sideways."""
 HAND_REACH = 0.08
 """Horizontal distance (m) around a hand's grasp frame that its palm and fingers occupy on a move."""
 
@@ -686,15 +689,25 @@ class Reach(Primitive):
         rise, travel = {}, {}
         for s, a in above.items():
             now = view.hand_pose[s]
-            height = float(a.translation[2])  # a hand below the height it travels at goes straight up
-            # first: it may have just let go of an object beside it, and would sweep across its top
+            height = float(a.translation[2])  # a hand well below the height it travels at goes
+            # straight up first: it may have just let go of an object beside it, and would sweep across its top
+            rises = now.translation[2] < height - c.via_tolerance
             start = now.translation.copy()
-            start[2] = max(start[2], height)
+            start[2] = max(start[2], height) if rises else start[2]
             blocker = path_blocker_top(start, a.translation, others)
+            # nor across the object itself, short of the last pre-grasp stand-off of the way (the
+            # demo's seed 0: withdrawn from the milk box it had put down, the hand was 1 cm above
+            # the cup's top, and the way up to above the cup's pre-grasp pose ran through it)
+            way = a.translation[:2] - start[:2]
+            if float(np.linalg.norm(way)) > c.pregrasp:
+                short = a.translation - (a.translation - start) * (c.pregrasp / float(np.linalg.norm(way)))
+                own = path_blocker_top(start, short, [obj])
+                blocker = own if blocker is None else max(blocker, own or blocker)
             if blocker is not None:  # e.g. a tall bottle under the hand's home pose: travel over it
                 height = max(height, blocker + LOWEST_FINGER + 0.02)
                 travel[s] = pin.SE3(a.rotation, np.array([a.translation[0], a.translation[1], height]))
-            if now.translation[2] < height - c.via_tolerance:
+                rises = now.translation[2] < height - RISE_MIN
+            if rises:
                 rise[s] = offset(now, [0.0, 0.0, height - now.translation[2]])
         return [
             *([Move("rise", lambda v: rise, c, via=True)] if rise else []),
