@@ -59,7 +59,7 @@ def test_demo_runs_the_loop_and_writes_the_video(ros_domain: int, untrained_mode
 COMMITTED_MODEL = Path(__file__).resolve().parents[1] / "models" / "translator"
 
 
-@pytest.mark.skipif(not (COMMITTED_MODEL / "model.pt").is_file(), reason="no trained model in models/translator yet")
+@pytest.mark.skipif(not (COMMITTED_MODEL / "config.json").is_file(), reason="no trained model in models/translator yet")
 def test_demo_with_the_committed_model(ros_domain: int, tmp_path: Path) -> None:
     """The README's main command as a user runs it: the committed model, no --model."""
     out = tmp_path / "out"

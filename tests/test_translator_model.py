@@ -332,3 +332,68 @@ def test_cell_attention_ranges_over_frames_times_cells_and_skips_padding() -> No
         assert torch.allclose(slots[:, 4, 2] - slots[:, 4, 0], before[:, 4, 2] - before[:, 4, 0], atol=1e-6)
         assert not torch.allclose(slots[:, 4, 1] - slots[:, 4, 0], before[:, 4, 1] - before[:, 4, 0], atol=1e-3)
         assert not torch.equal(model(bumped, m, x), model(f, m, x))
+
+
+def test_an_ensemble_of_one_decodes_as_its_member_and_of_several_as_their_mean(tmp_path) -> None:
+    """An ensemble step's log-probabilities are the mean of its members'; one member decodes
+    exactly as it does alone, and greedy equals beam width 1 for an ensemble too."""
+    from v2c_translator.models import Ensemble
+
+    data = synthetic_set(5, seed=2)
+    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    a, b = small_model("attention", "gru", seed=1), small_model("paper", "lstm", seed=2)
+    with torch.inference_mode():
+        tok_a, lp_a = greedy_decode(a, f, m)
+        tok_1, lp_1 = greedy_decode(Ensemble([a]), f, m)
+        assert torch.equal(tok_a, tok_1) and torch.allclose(lp_a, lp_1, atol=1e-5)
+        both = Ensemble([a, b])
+        memory = both.encode(f, m)
+        state = both.init_state(memory)
+        assert len(state) == 3  # the GRU's one state tensor, the LSTM's two
+        prev = torch.full((5,), 1, dtype=torch.long)
+        out, _ = both.step(memory, state, prev, 0)
+        la, _ = a.step(a.encode(f, m), a.init_state(a.encode(f, m)), prev, 0)
+        lb, _ = b.step(b.encode(f, m), b.init_state(b.encode(f, m)), prev, 0)
+        assert torch.allclose(out, (la.log_softmax(-1) + lb.log_softmax(-1)) / 2, atol=1e-6)
+        tokens, _ = greedy_decode(both, f, m)
+        for i in range(5):
+            seq, _ = beam_decode(both, f[i : i + 1], m[i : i + 1], 1)
+            assert seq == [t for t in tokens[i].tolist() if t != 0]
+    with pytest.raises(ValueError, match="must share"):
+        Ensemble([a, small_model(dim=12)])
+
+
+def test_an_ensemble_folder_saves_loads_and_refuses_members_that_disagree(tmp_path) -> None:
+    """``save_ensemble`` joins model folders: the loaded ensemble decodes as the in-memory one;
+    members with another vocabulary or extractor, a missing member file, are refused clearly;
+    ``v2c-train --config`` of an ensemble needs ``--member``."""
+    from v2c_translator.inference import save_ensemble
+    from v2c_translator.models import Ensemble
+    from v2c_translator.train import main as train_main
+
+    data = synthetic_set(4, n_frames=30, dim=FEATURE_DIM)
+    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    members = [small_model("attention", "lstm", seed=s, dim=FEATURE_DIM, n_frames=30) for s in (3, 4)]
+    for i, member in enumerate(members):
+        save_model(tmp_path / f"r{i}", member, VOCAB, "efficientnet-lite0", dtype=torch.float32, extra={"seed": i})
+    save_ensemble(tmp_path / "ens", [tmp_path / "r0", tmp_path / "r1"], metrics={"x": 1})
+    loaded, vocab, config = load_captioner(tmp_path / "ens")
+    assert isinstance(loaded, Ensemble) and vocab == VOCAB and [e["seed"] for e in config["members"]] == [0, 1]
+    with torch.inference_mode():
+        assert torch.equal(greedy_decode(loaded, f, m)[0], greedy_decode(Ensemble(members), f, m)[0])
+    tr = Translator.load(tmp_path / "ens")
+    assert (
+        tr.translate_features(data.features[0]).text
+        == Translator(Ensemble(members), VOCAB, config).translate_features(data.features[0]).text
+    )
+    save_model(
+        tmp_path / "other", members[0], Vocabulary.build([*COMMANDS[:-1], "righthand wash plate"]), "efficientnet-lite0"
+    )
+    with pytest.raises(ModelLoadError, match="another extractor or vocabulary"):
+        save_ensemble(tmp_path / "bad", [tmp_path / "r0", tmp_path / "other"])
+    with pytest.raises(ModelLoadError, match="already an ensemble"):
+        save_ensemble(tmp_path / "bad", [tmp_path / "ens"])
+    (tmp_path / "ens" / "model-1.pt").unlink()
+    with pytest.raises(ModelLoadError, match=r"missing model-1\.pt"):
+        Translator.load(tmp_path / "ens")
+    assert train_main(["--config", str(tmp_path / "ens" / "config.json")]) == 1

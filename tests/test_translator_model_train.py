@@ -100,6 +100,24 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     assert evaluation.main([*argv[:4], "--split", f"{tmp_path / 'absent'}:test"]) == 1
     assert "absent: no such dataset folder" in capsys.readouterr().err
 
+    # v2c-ensemble joins the two runs and scores the ensemble; v2c-train retrains a member from its config
+    ens = tmp_path / "ens"
+    assert train.ensemble_main([str(run), str(tmp_path / "run2"), "--out", str(ens), "--quiet"]) == 0
+    assert "ensemble of 2" in capsys.readouterr().out
+    assert {p.name for p in ens.iterdir()} == {"config.json", "vocab.json", "model-0.pt", "model-1.pt", "metrics.json"}
+    ens_metrics = json.loads((ens / "metrics.json").read_text())
+    assert ens_metrics["members"] == ["run1", "run2"] and ens_metrics["test"]["exact_match"] == 1.0
+    assert translate_cli.main([str(tiny_dataset / "test.txt"), "--model", str(ens)]) == 0
+    assert capsys.readouterr().out.strip().splitlines()[-1] == "exact match 4/4 (100.0%)"
+    argv = ["--config", str(ens / "config.json"), "--member", "1", "--out", str(tmp_path / "run3"), "--quiet"]
+    assert train.main(argv) == 0
+    capsys.readouterr()
+    assert json.loads((tmp_path / "run3" / "metrics.json").read_text())["test"] == metrics["test"]
+    assert train.main([*argv[:2], "--out", str(tmp_path / "run4"), "--quiet"]) == 1
+    assert "is an ensemble of 2: pick one with --member K" in capsys.readouterr().err
+    assert train.ensemble_main([str(run), str(ens), "--out", str(tmp_path / "bad"), "--quiet"]) == 1
+    assert "already an ensemble" in capsys.readouterr().err
+
     assert translate_cli.main([str(tmp_path / "nothing.avi"), "--model", str(run)]) == 1
     assert "no such video" in capsys.readouterr().err
     broken = tmp_path / "broken"

@@ -4,7 +4,6 @@ the fixture bag headless against the offline `v2c-translate`, bad input, a flood
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import subprocess
@@ -124,8 +123,10 @@ def test_bag_through_translator_equals_offline_translate(
     offline v2c-translate gives for the same frames, and the one recorded in the fixture index."""
     from v2c_translator.bag import read_clips
 
-    model = COMMITTED_MODEL if (COMMITTED_MODEL / "model.pt").is_file() else untrained_model
-    key = hashlib.sha256((model / "model.pt").read_bytes()).hexdigest()[:16]  # as make_translator_bag.model_key
+    from v2c_translator.inference import model_key
+
+    model = COMMITTED_MODEL if (COMMITTED_MODEL / "config.json").is_file() else untrained_model
+    key = model_key(model)
     assert key in INDEX["expected"], (
         f"no expected commands for {model} ({key}): run tests/fixtures/make_translator_bag.py --keep-bag --expect {model}"
     )

@@ -188,7 +188,10 @@ def _parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
 
 def _model_problem(model_dir: Path) -> str | None:
     """Why ``model_dir`` is no translator model folder, or None."""
-    missing = [n for n in ("config.json", "vocab.json", "model.pt") if not (model_dir / n).is_file()]
+    from v2c_translator.inference import weights_files
+
+    needed = [model_dir / "config.json", model_dir / "vocab.json", *weights_files(model_dir)]
+    missing = [f.name for f in needed if not f.is_file()]
     if not model_dir.is_dir() or missing:
         what = "no such folder" if not model_dir.is_dir() else f"missing {', '.join(missing)}"
         return (

@@ -146,9 +146,11 @@ def examples_table(clip_ids: Sequence[str], refs: Sequence[str], hyps: Sequence[
 
 
 def model_label(config: dict) -> str:
-    """Row name of a model folder's config, e.g. ``Nguyen et al. 2018 LSTM``."""
+    """Row name of a model folder's config, e.g. ``Nguyen et al. 2018 LSTM`` (an ensemble:
+    ``... LSTM, ensemble of 3``)."""
     m = config["model"]
-    return f"{ARCH_NAMES.get(m['arch'], m['arch'])} {m['rnn'].upper()}"
+    label = f"{ARCH_NAMES.get(m['arch'], m['arch'])} {m['rnn'].upper()}"
+    return f"{label}, ensemble of {len(config['members'])}" if "members" in config else label
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -3,7 +3,10 @@
 A model folder holds ``config.json`` (format, :class:`~v2c_translator.models.ModelConfig`,
 extractor, training config and dataset), ``vocab.json``
 (:meth:`v2c_common.vocabulary.Vocabulary.save`), ``model.pt`` (the state dict, float16 by
-default) and ``metrics.json``. Usage::
+default) and ``metrics.json``. An ensemble folder (:func:`save_ensemble`) holds, instead of
+``model.pt``, one weights file per member (``model-0.pt`` ...) and lists the members, each with
+its model and training config, under ``"members"`` in ``config.json``; it loads as an
+:class:`~v2c_translator.models.Ensemble`. Usage::
 
     tr = Translator.load("models/v2c-attention-lite0")
     print(tr.translate_frames(frames).text)     # frames: (T, H, W, 3) uint8 RGB
@@ -11,8 +14,11 @@ default) and ``metrics.json``. Usage::
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import shutil
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, fields
 from functools import cached_property
 from pathlib import Path
@@ -25,10 +31,12 @@ from v2c_common.vocabulary import Vocabulary
 from v2c_translator.dataset.loader import sample_uniform
 from v2c_translator.features import EXTRACTORS, FeatureExtractor, FeatureStream
 from v2c_translator.hand_crop import hand_boxes
-from v2c_translator.models import Captioner, ModelConfig, beam_decode, greedy_decode
+from v2c_translator.models import Captioner, Ensemble, ModelConfig, beam_decode, greedy_decode
 
 FORMAT = "v2c-translator/1"
 CONFIG, VOCAB, WEIGHTS, METRICS = "config.json", "vocab.json", "model.pt", "metrics.json"
+ENSEMBLE_WEIGHTS = "model-{}.pt"
+"""An ensemble member's weights file (its index in ``config.json``'s ``"members"``)."""
 
 
 class ModelLoadError(RuntimeError):
@@ -96,8 +104,87 @@ def save_model(
     return out
 
 
-def load_captioner(model_dir: str | Path, device: str = "cpu") -> tuple[Captioner, Vocabulary, dict]:
-    """Read a model folder: ``(model in eval mode, vocabulary, config dict)``.
+def save_ensemble(model_dir: str | Path, runs: Sequence[str | Path], metrics: dict | None = None) -> Path:
+    """Write an ensemble model folder from trained model folders (e.g. ``v2c-train`` runs).
+
+    The members must share the extractor and the vocabulary; their weights files are copied as
+    ``model-<i>.pt``; ``config.json`` keeps each member's model and training config, seed and
+    source folder under ``"members"``, and the first member's ``model`` (for labels), dataset and
+    training entries at the top.
+
+    Raises:
+        ModelLoadError: a member cannot be loaded, or the members disagree on extractor or vocabulary.
+    """
+    if not runs:
+        raise ModelLoadError("an ensemble needs at least one member")
+    loaded = [load_captioner(r) for r in runs]
+    _, vocab, first = loaded[0]
+    for r, (_, v, c) in zip(runs, loaded, strict=True):
+        if "members" in c:
+            raise ModelLoadError(f"{r}: already an ensemble")
+        if c["extractor"] != first["extractor"] or v != vocab:
+            raise ModelLoadError(f"{r}: another extractor or vocabulary than {runs[0]}'s")
+    out = Path(model_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    members = []
+    for i, (r, (_, _, c)) in enumerate(zip(runs, loaded, strict=True)):
+        shutil.copyfile(Path(r) / WEIGHTS, out / ENSEMBLE_WEIGHTS.format(i))
+        members.append(
+            {"weights": ENSEMBLE_WEIGHTS.format(i), "source": Path(r).name}
+            | {k: c[k] for k in ("model", "train", "seed", "weights_dtype") if k in c}
+        )
+    config = {k: v for k, v in first.items() if k not in ("seed",)} | {"members": members}
+    (out / CONFIG).write_text(json.dumps(config, indent=2) + "\n")
+    vocab.save(out / VOCAB)
+    (out / METRICS).write_text(json.dumps(metrics or {}, indent=2) + "\n")
+    return out
+
+
+def weights_files(model_dir: str | Path) -> list[Path]:
+    """The weights files a model folder needs: ``model.pt``, or an ensemble's member files (as
+    its ``config.json`` lists them; ``model.pt`` when the config cannot be read)."""
+    d = Path(model_dir)
+    try:
+        members = json.loads((d / CONFIG).read_text()).get("members")
+    except (OSError, ValueError, AttributeError):
+        members = None
+    if not isinstance(members, list):
+        return [d / WEIGHTS]
+    return [d / str(m.get("weights", "")) for m in members if isinstance(m, dict)]
+
+
+def model_key(model_dir: str | Path) -> str:
+    """A model folder's weights, in 16 hex digits: sha256 over its weights files in order (for a
+    single model, sha256(model.pt)). Names recorded outputs, e.g. the fixture bag's expected commands."""
+    h = hashlib.sha256()
+    for f in weights_files(model_dir):
+        h.update(f.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def _model_config(entry: dict, extractor: str) -> ModelConfig:
+    known = {f.name for f in fields(ModelConfig)}
+    cfg = ModelConfig(**{k: v for k, v in entry["model"].items() if k in known})
+    if EXTRACTORS[extractor].dim != cfg.feature_dim:
+        raise ModelLoadError(
+            f"the model reads {cfg.feature_dim}-d features, extractor {extractor!r} gives {EXTRACTORS[extractor].dim}"
+        )
+    return cfg
+
+
+def _load_weights(model: Captioner, path: Path) -> Captioner:
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+        model.load_state_dict({k: v.float() for k, v in state.items()}, strict=True)
+    except Exception as e:  # torch raises many types for a corrupt or foreign file
+        reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+        raise ModelLoadError(f"{path}: corrupt or incompatible weights ({reason[:200]})") from e
+    return model
+
+
+def load_captioner(model_dir: str | Path, device: str = "cpu") -> tuple[Captioner | Ensemble, Vocabulary, dict]:
+    """Read a model folder: ``(model in eval mode, vocabulary, config dict)``; an ensemble
+    folder gives an :class:`~v2c_translator.models.Ensemble`.
 
     Raises:
         ModelLoadError: with a one-line reason.
@@ -105,39 +192,37 @@ def load_captioner(model_dir: str | Path, device: str = "cpu") -> tuple[Captione
     d = Path(model_dir)
     if not d.is_dir():
         raise ModelLoadError(f"{d}: no such model folder")
-    for name in (CONFIG, VOCAB, WEIGHTS):
+    for name in (CONFIG, VOCAB):
         if not (d / name).is_file():
             raise ModelLoadError(f"{d}: missing {name}")
     try:
         config = json.loads((d / CONFIG).read_text())
         if config.get("format") != FORMAT:
             raise ModelLoadError(f"{d / CONFIG}: not a {FORMAT} config (format {config.get('format')!r})")
-        known = {f.name for f in fields(ModelConfig)}
-        cfg = ModelConfig(**{k: v for k, v in config["model"].items() if k in known})
         if config.get("extractor") not in EXTRACTORS:
             raise ModelLoadError(f"{d / CONFIG}: unknown extractor {config.get('extractor')!r}")
-        if EXTRACTORS[config["extractor"]].dim != cfg.feature_dim:
-            raise ModelLoadError(
-                f"{d / CONFIG}: the model reads {cfg.feature_dim}-d features, extractor "
-                f"{config['extractor']!r} gives {EXTRACTORS[config['extractor']].dim}"
-            )
+        entries = config["members"] if "members" in config else [config | {"weights": WEIGHTS}]
+        if not entries:
+            raise ValueError("an ensemble without members")
+        cfgs = [_model_config(e, config["extractor"]) for e in entries]
+    except ModelLoadError as e:
+        raise ModelLoadError(f"{d / CONFIG}: {e}") from e
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
         raise ModelLoadError(f"{d / CONFIG}: malformed config ({e})") from e
     try:
         vocab = Vocabulary.load(d / VOCAB)
     except ValueError as e:
         raise ModelLoadError(str(e)) from e
-    if len(vocab) != cfg.vocab_size:
-        raise ModelLoadError(
-            f"{d}: vocabulary mismatch: vocab.json has {len(vocab)} tokens, the model {cfg.vocab_size}"
-        )
-    model = Captioner(cfg)
-    try:
-        state = torch.load(d / WEIGHTS, map_location="cpu", weights_only=True)
-        model.load_state_dict({k: v.float() for k, v in state.items()}, strict=True)
-    except Exception as e:  # torch raises many types for a corrupt or foreign file
-        reason = str(e).splitlines()[0] if str(e) else type(e).__name__
-        raise ModelLoadError(f"{d / WEIGHTS}: corrupt or incompatible weights ({reason[:200]})") from e
+    models = []
+    for entry, cfg in zip(entries, cfgs, strict=True):
+        if len(vocab) != cfg.vocab_size:
+            raise ModelLoadError(
+                f"{d}: vocabulary mismatch: vocab.json has {len(vocab)} tokens, the model {cfg.vocab_size}"
+            )
+        if not (d / entry["weights"]).is_file():
+            raise ModelLoadError(f"{d}: missing {entry['weights']}")
+        models.append(_load_weights(Captioner(cfg), d / entry["weights"]))
+    model = Ensemble(models) if "members" in config else models[0]
     return model.to(device).eval(), vocab, config
 
 
@@ -145,7 +230,7 @@ class Translator:
     """A loaded model: frames → CNN features → command.
 
     Attributes:
-        model: the :class:`~v2c_translator.models.Captioner`.
+        model: the :class:`~v2c_translator.models.Captioner` (or :class:`~v2c_translator.models.Ensemble`).
         vocab: its vocabulary.
         config: the folder's ``config.json`` contents.
         extractor_name: the CNN the model was trained on.
@@ -154,7 +239,12 @@ class Translator:
     """
 
     def __init__(
-        self, model: Captioner, vocab: Vocabulary, config: dict, device: str = "cpu", runtime: str | None = None
+        self,
+        model: Captioner | Ensemble,
+        vocab: Vocabulary,
+        config: dict,
+        device: str = "cpu",
+        runtime: str | None = None,
     ):
         self.model = model.eval()
         self.vocab = vocab

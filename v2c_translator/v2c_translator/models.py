@@ -28,6 +28,7 @@ tokens ``(B, L)`` int64 vocabulary ids. Every parameter starts uniform in [-0.1,
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -225,6 +226,51 @@ class Captioner(nn.Module):
             lt, state = self.step(memory, state, tokens_in[:, t], t)
             logits.append(lt)
         return torch.stack(logits, dim=1)
+
+
+class Ensemble(nn.Module):
+    """Captioners trained apart (other seeds or settings) on the same features and vocabulary,
+    decoding as one: at each step the members' log-probabilities are averaged (a product of
+    experts, renormalised by the decoders' ``log_softmax``). Same interface as :class:`Captioner`
+    for decoding (``cfg`` is the first member's; encode, init_state, step)."""
+
+    def __init__(self, members: Sequence[Captioner]):
+        super().__init__()
+        if not members:
+            raise ValueError("an ensemble needs at least one member")
+        first = members[0].cfg
+        for m in members[1:]:
+            if (m.cfg.vocab_size, m.cfg.feature_dim, m.cfg.n_frames) != (
+                first.vocab_size,
+                first.feature_dim,
+                first.n_frames,
+            ):
+                raise ValueError("ensemble members must share vocabulary size, feature width and frames per clip")
+        self.members = nn.ModuleList(members)
+        self.cfg = first
+
+    def encode(self, feats: Tensor, mask: Tensor, steps: int | None = None) -> Memory:
+        """Every member's memory, its keys prefixed by the member's index (``"0.enc"``)."""
+        return {f"{i}.{k}": v for i, m in enumerate(self.members) for k, v in m.encode(feats, mask, steps).items()}
+
+    def _split(self, memory: Memory, i: int) -> Memory:
+        prefix = f"{i}."
+        return {k[len(prefix) :]: v for k, v in memory.items() if k.startswith(prefix)}
+
+    def init_state(self, memory: Memory) -> State:
+        """The members' first states, concatenated."""
+        return tuple(s for i, m in enumerate(self.members) for s in m.init_state(self._split(memory, i)))
+
+    def step(self, memory: Memory, state: State, prev: Tensor, t: int) -> tuple[Tensor, State]:
+        """One step of every member → the mean of their log-probabilities ``(B, V)``, new states."""
+        logps, new, j = [], [], 0
+        for i, m in enumerate(self.members):
+            n = len(m.state0)
+            lt, st = m.step(self._split(memory, i), state[j : j + n], prev, t)
+            logps.append(lt.log_softmax(-1))
+            new.extend(st)
+            j += n
+        return torch.stack(logps).mean(0), tuple(new)
 
 
 def sequence_loss(logits: Tensor, targets: Tensor, target_mask: Tensor) -> Tensor:

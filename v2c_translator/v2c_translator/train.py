@@ -218,9 +218,8 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     Returns:
         The metrics written to ``metrics.json``.
     """
-    from v2c_translator.evaluation import score
     from v2c_translator.features import FeatureExtractor, cache_split
-    from v2c_translator.inference import Translator, save_model
+    from v2c_translator.inference import save_model
 
     torch.set_num_threads(cfg.threads)
     seed_everything(cfg.seed)
@@ -241,20 +240,76 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     out = Path(cfg.out)
     extra = {"train": asdict(cfg), "dataset": _dataset_info(Path(cfg.dataset)), "seed": cfg.seed, "trained": True}
     save_model(out, model, vocab, cfg.extractor, extra=extra)
-    tr = Translator.load(out)  # score what was saved (float16 weights), not the in-memory model
     metrics: dict = {"best_epoch": best, "epochs": len(history), "history": [asdict(h) for h in history]}
-    tests = [test_key(t) for t in cfg.test_splits]
-    for name in (cfg.val_split, *tests):
+    metrics |= score_splits(out, splits, cfg.val_split, [test_key(t) for t in cfg.test_splits])
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    plot_curves(history, best, out / "curves.png")
+    return metrics
+
+
+def score_splits(model_dir: Path, splits: dict[str, FeatureSet], val_split: str, tests: Sequence[str]) -> dict:
+    """Greedy-decode the saved model folder (float16 weights, as it will be used) on the
+    validation and test splits: every metric per split, and the validation-minus-test gaps."""
+    from v2c_translator.evaluation import score
+    from v2c_translator.inference import Translator
+
+    tr = Translator.load(model_dir)
+    metrics: dict = {}
+    for name in (val_split, *tests):
         fs = splits[name]
         hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks)]
         metrics[name] = score(fs.clip_ids, fs.commands, hyps)
     for s in tests:
-        metrics[f"gap_{cfg.val_split}_minus_{s}"] = {
-            k: metrics[cfg.val_split][k] - metrics[s][k] for k in metrics[s] if k != "clips"
+        metrics[f"gap_{val_split}_minus_{s}"] = {
+            k: metrics[val_split][k] - metrics[s][k] for k in metrics[s] if k != "clips"
         }
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    plot_curves(history, best, out / "curves.png")
     return metrics
+
+
+def _print_scores(metrics: dict, splits: Sequence[str]) -> None:
+    for split in splits:
+        m = metrics[split]
+        print(
+            f"{split}: BLEU_4 {m['BLEU_4']:.3f}  METEOR {m['METEOR']:.3f}  CIDEr {m['CIDEr']:.3f}  exact {100 * m['exact_match']:.1f}%"
+        )
+
+
+def ensemble_main(argv: Sequence[str] | None = None) -> int:
+    """``v2c-ensemble``: join trained runs into one ensemble model folder and score it on the
+    validation and test splits of the first run's dataset (its ``metrics.json``)."""
+    p = argparse.ArgumentParser(prog="v2c-ensemble", description=ensemble_main.__doc__.splitlines()[0])
+    p.add_argument("runs", nargs="+", type=Path, help="trained model folders (same extractor and vocabulary)")
+    p.add_argument("--out", required=True, type=Path, help="ensemble folder to write")
+    p.add_argument("--val-split", default="val")
+    p.add_argument("--test-splits", nargs="+", help="default: the first run's test splits")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+    args = p.parse_args(argv)
+    from v2c_translator.features import FeatureExtractor, cache_split
+    from v2c_translator.inference import ModelLoadError, save_ensemble
+
+    torch.set_num_threads(args.threads)
+    try:
+        first = json.loads((args.runs[0] / "config.json").read_text()).get("train")
+        if not first:
+            raise ValueError(f"{args.runs[0]}: not a v2c-train run (no 'train' entry in config.json)")
+        cfg = TrainConfig(
+            **(first | {"val_split": args.val_split, "test_splits": tuple(args.test_splits or first["test_splits"])})
+        )
+        out = save_ensemble(args.out, args.runs)
+        ext = FeatureExtractor(cfg.extractor)
+        sources = {cfg.val_split: (cfg.dataset, cfg.val_split)}
+        sources |= {test_key(t): split_source(cfg.dataset, t) for t in cfg.test_splits}
+        splits = {k: cache_split(r, s, ext, cfg.n_frames, progress=not args.quiet) for k, (r, s) in sources.items()}
+        tests = [test_key(t) for t in cfg.test_splits]
+        metrics = {"members": [r.name for r in args.runs]} | score_splits(out, splits, cfg.val_split, tests)
+    except (ModelLoadError, OSError, ValueError, TypeError) as e:
+        print(f"v2c-ensemble: {e}", file=sys.stderr)
+        return 1
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    _print_scores(metrics, [cfg.val_split, *tests])
+    print(f"ensemble of {len(args.runs)}: {out}")
+    return 0
 
 
 def split_source(dataset: str, entry: str) -> tuple[str, str]:
@@ -293,6 +348,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``v2c-train``: flags override ``--config`` (a run's config.json or a TrainConfig JSON)."""
     p = argparse.ArgumentParser(prog="v2c-train", description=__doc__.splitlines()[0])
     p.add_argument("--config", type=Path, help="a run's config.json (its 'train' entry) or a TrainConfig JSON")
+    p.add_argument(
+        "--member", type=int, help="with an ensemble's config.json: train this member (0-based) as it was trained"
+    )
     for f in dataclasses.fields(TrainConfig):
         flag = "--" + f.name.replace("_", "-")
         if f.name == "test_splits":
@@ -309,6 +367,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.config:
             data = json.loads(args.config.read_text())
+            if "members" in data:
+                if args.member is None or not 0 <= args.member < len(data["members"]):
+                    raise ValueError(
+                        f"{args.config} is an ensemble of {len(data['members'])}: pick one with --member K"
+                    )
+                data = data["members"][args.member]
             values = dict(data.get("train", data))
         values |= {
             f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if getattr(args, f.name) is not None
@@ -323,11 +387,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError) as e:
         print(f"v2c-train: {e}", file=sys.stderr)
         return 1
-    for split in (cfg.val_split, *map(test_key, cfg.test_splits)):
-        m = metrics[split]
-        print(
-            f"{split}: BLEU_4 {m['BLEU_4']:.3f}  METEOR {m['METEOR']:.3f}  CIDEr {m['CIDEr']:.3f}  exact {100 * m['exact_match']:.1f}%"
-        )
+    _print_scores(metrics, [cfg.val_split, *map(test_key, cfg.test_splits)])
     print(f"best epoch {metrics['best_epoch']} of {metrics['epochs']}; run folder {cfg.out}")
     return 0
 
