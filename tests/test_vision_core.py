@@ -136,6 +136,34 @@ def test_part_frames_of_a_cup_and_a_box() -> None:
     assert bgrasp.approach @ (b.position - EYE) > 0
 
 
+def test_label_image_types_and_negative_affordance_ids() -> None:
+    """Any integer type of label image gives the same detections as int32 (ROS 32SC1), and a
+    negative affordance id means none, as 0 does."""
+    box = sy.Box(
+        1, [0.0, 0.0, TABLE_Z + 0.1], sy.rot_z(30.0), [0.12, 0.07, 0.2], affordance=5, face_affordance={"+z": 8}
+    )
+    cup = sy.Cylinder(2, [0.22, 0.05, TABLE_Z + 0.06], sy.rot_z(0.0), 0.04, 0.12, side_affordance=5, top_affordance=1)
+    fr = sy.render([box, cup], K, T_CAM, W, H, ground_z=TABLE_Z)
+
+    def detections(inst: np.ndarray, aff: np.ndarray) -> list[tuple]:
+        objs = detect_objects(fr.rgb, fr.depth, inst, aff, K, T_CAM, LABELS)
+        return [
+            (o.instance_id, o.shape, o.position.tolist(), [(p.affordance, p.pixel_count) for p in o.parts])
+            for o in objs
+        ]
+
+    ref = detections(fr.instance, fr.affordance)
+    assert [r[0] for r in ref] == [1, 2]
+    assert detections(fr.instance.astype(np.uint16), fr.affordance.astype(np.uint8)) == ref
+    assert detections(fr.instance.astype(np.int64), fr.affordance.astype(np.int64)) == ref
+    grasp = fr.affordance == 5
+    neg, zero = fr.affordance.copy(), fr.affordance.copy()
+    neg[grasp], zero[grasp] = -1, 0
+    without_grasp = detections(fr.instance, zero)
+    assert detections(fr.instance, neg) == without_grasp
+    assert all("grasp" not in [a for a, _ in r[3]] for r in without_grasp)
+
+
 def test_two_separate_regions_of_one_class_give_two_frames() -> None:
     tray = sy.Box(1, [0.0, 0.05, TABLE_Z + 0.02], sy.rot_z(0.0), [0.3, 0.15, 0.04], affordance=8)
     handles = [
