@@ -122,7 +122,6 @@ def test_bag_through_translator_equals_offline_translate(
     """Every clip of the committed bag, played into the translator process, gives the command the
     offline v2c-translate gives for the same frames, and the one recorded in the fixture index."""
     from v2c_translator.bag import read_clips
-
     from v2c_translator.inference import model_key
 
     model = COMMITTED_MODEL if (COMMITTED_MODEL / "config.json").is_file() else untrained_model
