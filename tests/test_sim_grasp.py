@@ -5,13 +5,14 @@ from __future__ import annotations
 from collections.abc import Iterator
 
 import numpy as np
+import pinocchio as pin
 import pybullet as pb
 import pytest
 
 from robot_description.catalog import CATALOG
 from v2c_sim.grasp import Grasps, hand_links, spawn_particles
 from v2c_sim.plant import RobotPlant
-from v2c_sim.world import World, yaw_pose
+from v2c_sim.world import World, WorldConfig, yaw_pose
 
 RADIUS, HEIGHT = 0.035, 0.16
 """Test cylinder (m)."""
@@ -186,3 +187,32 @@ def test_sim_plant_takes_hold_when_pinched_and_lets_go_as_the_hand_opens(touchin
     assert not plant.grasped("right")
     s.plant.step(300)
     assert s.object_height() < z_held - 0.2
+
+
+@pytest.mark.parametrize("handle", [(0.014, 0.008), (0.022, 0.018)], ids=["spoon", "knife"])
+def test_a_thin_handle_at_the_pinch_point_is_pinched_between_thumb_and_fingers(handle: tuple[float, float]) -> None:
+    """A spoon's or knife's handle (width × thickness, m; floating, gravity off) along the right
+    hand's flexion axis at the executor's pinch point (``PINCH_POINT``, where the thumb's and the
+    fingers' tips meet) is touched from opposing sides by the closing hand, so the plant may
+    attach it; where a power grasp would hold it (17 mm out of the palm) it is not."""
+    from v2c_executor.primitives import PINCH_POINT
+
+    for point, pinched in ((PINCH_POINT, True), (np.array([0.015, 0.0, 0.017]), False)):
+        with World(WorldConfig(gravity=0.0)) as world:
+            plant = RobotPlant(world)
+            c = world.client
+            plant.step(300)
+            g = plant.frame_pose("right_grasp")
+            half = [handle[0] / 2, handle[1] / 2, 0.06]  # width along grasp x, 12 cm along grasp y
+            shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half, physicsClientId=c)
+            axes = np.column_stack([g[:3, 0], g[:3, 2], -g[:3, 1]])
+            quat = pin.Quaternion(axes).coeffs().tolist()
+            rod = pb.createMultiBody(0.05, shape, -1, (g[:3, :3] @ point + g[:3, 3]).tolist(), quat, physicsClientId=c)
+            grasps = Grasps(plant)
+            for k in range(1, 61):
+                t = k / 60
+                plant.set_hand("right", t**3 * (10 - 15 * t + 6 * t * t))
+                plant.step(10)
+                if grasps.held("right") is None and grasps.opposing_contact("right", rod):
+                    assert grasps.attach("right", rod)[0]
+            assert (grasps.held("right") == rod) is pinched, point

@@ -514,6 +514,35 @@ def _table() -> _Model:
     )
 
 
+HOLDER_SLOT: Vec3 = (0.016, 0.04, 0.07)
+"""Inside of the utensil holder's slot (m): across a standing tool's thickness (holder x), across
+its width (holder y), depth (z). The spoon's head (36 × 12 mm) and the knife's blade (28 × 4 mm)
+fit in it head down, their handles standing 10–17 cm out of it."""
+HOLDER_WALL, HOLDER_BOTTOM = 0.012, 0.01
+"""Wall and bottom thickness of the utensil holder (m)."""
+HOLDER_TOOLS = ("spoon", "knife")
+"""The catalog tools that stand in the utensil holder (the spatula's 7-cm head does not fit)."""
+
+
+def _holder() -> _Model:
+    """A utensil holder: a heavy block with one slot open at the top (a one-tool knife block),
+    in which a tool stands head down, its handle up, as tools stand in a kitchen's holder."""
+    sx, sy, depth = HOLDER_SLOT
+    w, b = HOLDER_WALL, HOLDER_BOTTOM
+    ox, oy = sx + 2 * w, sy + 2 * w
+    walls = tuple(box(w, oy, depth, sign * (sx + w) / 2, 0.0, b) for sign in (-1.0, 1.0)) + tuple(
+        box(sx, w, depth, 0.0, sign * (sy + w) / 2, b) for sign in (-1.0, 1.0)
+    )
+    return _Model(
+        "utensil holder",
+        ("utensil holder",),
+        (Part("body", "contain", (box(ox, oy, b), *walls), 0.6, WHITE),),
+        (1.0, 1.0),
+        (),
+        (),
+    )
+
+
 def urdf_dir() -> Path:
     """Folder of the generated object URDFs."""
     return Path(__file__).resolve().parent / "urdf" / "objects"
@@ -558,6 +587,7 @@ def _spec(model: _Model, urdf: bool = True) -> tuple[ObjectSpec, Robot]:
 
 _BUILT = {m.name: _spec(m) for m in _models()}
 _TABLE_BUILT = _spec(_table())
+_HOLDER_BUILT = _spec(_holder())
 _DEMO_BUILT = {m.name: _spec(m, urdf=False) for m in _demo_models()}
 _PARTS = {m.name: m.parts for m in (*_models(), *_demo_models(), _table())}
 
@@ -565,6 +595,9 @@ CATALOG: dict[str, ObjectSpec] = {name: spec for name, (spec, _) in _BUILT.items
 """The robot world's graspable kitchen objects by canonical name (each with a URDF)."""
 TABLE: ObjectSpec = _TABLE_BUILT[0]
 """The table (fixed in the world; its top is the ``support`` part at height ``TABLE_SIZE[2]``)."""
+UTENSIL_HOLDER: ObjectSpec = _HOLDER_BUILT[0]
+"""The utensil holder a tool may stand in (``v2c_sim.scene.SceneConfig.tool_holder``); not in
+:data:`CATALOG` (no command takes it, and the default scenes and the demonstrations do not show it)."""
 OBJECTS: dict[str, ObjectSpec] = {**CATALOG, **{name: spec for name, (spec, _) in _DEMO_BUILT.items()}}
 """Every kitchen object model by canonical name: :data:`CATALOG` and the objects only the SIM-V2C
 demonstrations show (no URDF)."""
@@ -602,11 +635,18 @@ def generate_urdfs() -> dict[Path, str]:
     return {spec.urdf: robot.xml() for spec, robot in (*_BUILT.values(), _TABLE_BUILT)}
 
 
+def generate_holder_urdf() -> tuple[Path, str]:
+    """(path, URDF text) of the utensil holder (:data:`UTENSIL_HOLDER`)."""
+    spec, robot = _HOLDER_BUILT
+    return spec.urdf, robot.xml()
+
+
 def main() -> None:
     """Write every object URDF (run ``python -m robot_description.catalog``)."""
     out = urdf_dir()
     out.mkdir(parents=True, exist_ok=True)
     texts = generate_urdfs()
+    texts.update([generate_holder_urdf()])
     for path, text in texts.items():
         path.write_text(text)
     print(f"wrote {len(texts)} object URDFs to {out}")

@@ -14,7 +14,10 @@ judges the outcome:
 * transfer: the object inside the target's footprint;
 * pour: at least 60 % of the ``POUR_PARTICLES`` spheres that filled the taken container inside
   the target's footprint, below its rim, once the commands are over;
-* stir / cut: the commands complete and the tool is still held (≥ 5 cm above the table).
+* stir / cut: the commands complete, the tool is still held (≥ 5 cm above the table), and in
+  at least ``TIP_FRACTION`` of the stir (saw) phase the tool's tip was inside the container
+  (on the cut object's top, :func:`tip_works`). The tool stands in a utensil holder
+  (``TOOL_VERBS``).
 
 Every episode also requires the robot to stay on its feet: pelvis tilt < 5°, sole slip < 1 cm,
 no body joint measured beyond its limits by more than 5 mrad (finger joints, which contacts can
@@ -57,6 +60,11 @@ BOTHHAND_OBJECTS: tuple[str, ...] = tuple(n for n, s in CATALOG.items() if "both
 POUR_CONTAINERS = {"cup": (0.035, 0.006), "glass": (0.029, 0.008)}
 """Containers poured from → (inside radius, inner bottom height) at scale 1 (m), as modelled in
 robot_description.catalog."""
+TOOL_VERBS = ("stir", "cut")
+"""Verbs whose tool stands head down in a utensil holder (``SceneConfig.tool_holder``), as tools
+stand in a kitchen: lying flat, 8–18 mm high, it is below what a hand can close on from the side."""
+TIP_FRACTION = 0.9
+"""Share of the stir or saw phase's samples in which the tool's tip must work the target."""
 POUR_PARTICLES, POUR_FRACTION = 32, 0.6
 TILT_LIMIT, SLIP_LIMIT = 5.0, 0.01
 LIMIT_SLACK = 0.005
@@ -129,6 +137,7 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
         required_gap=HAND_ROOM,
         num_distractors=1,
         plant=PlantConfig(),
+        tool_holder=obj if verb in TOOL_VERBS else None,
     )
     try:
         scene = build_scene(seed, config)
@@ -166,12 +175,14 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
             q = plant.joint_state().positions[body]
             crossed = max(crossed, float(np.max(np.maximum(lo - q, q - hi))))
 
-        ticks = 0
+        ticks, worked = 0, []
         while ex.busy and scene.world.time < t_end:
             ex.tick()
             ticks += 1
             if ticks % 10 == 0:
                 monitor()
+                if ex.status.primitive in ("stir/stir", "cut/saw"):
+                    worked.append(tip_works(scene, verb, obj, target))
         last = ex.history[-1] if ex.history else ex.status
         ep.result, ep.reason = last.result or last.state, last.reason
         heights = []
@@ -207,10 +218,26 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
         elif verb == "pour":
             ep.judge["particles_in_target"] = fraction_inside(scene, target, particles)
             ep.success = ep.judge["particles_in_target"] >= POUR_FRACTION
-        else:  # stir, cut: the tool still held
-            ep.success = pose[2, 3] - TABLE_TOP >= 0.05
+        else:  # stir, cut: the tool's tip worked the target, the tool still held
+            ep.judge["tip_working"] = float(np.mean(worked)) if worked else 0.0
+            ep.success = pose[2, 3] - TABLE_TOP >= 0.05 and ep.judge["tip_working"] >= TIP_FRACTION
         ep.success = ep.success and ep.stable
     return ep
+
+
+def tip_works(scene: object, verb: str, tool: str, target: str) -> bool:
+    """Whether a held tool's tip (the far end of its head or blade) works the target now: for
+    stir inside the container (within its opening's radius of its axis, below its rim); for cut
+    on the object's top (within its footprint's inscribed radius plus 1 cm of its axis, within
+    2 cm of its top's height)."""
+    spawned, goal = scene.objects[tool], scene.objects[target]
+    tip = (scene.object_pose(tool) @ np.array([spawned.spec.bounds[1][0] * spawned.scale, 0.0, 0.0, 1.0]))[:3]
+    pose = scene.object_pose(target)
+    off = float(np.linalg.norm(tip[:2] - pose[:2, 3]))
+    height = pose[2, 3] + goal.spec.size[2] * goal.scale
+    if verb == "stir":
+        return off < goal.spec.opening * goal.scale and tip[2] < height
+    return off < 0.5 * min(goal.footprint) + 0.01 and abs(tip[2] - height) < 0.02
 
 
 def fraction_inside(scene: object, target: str, particles: list[int]) -> float:

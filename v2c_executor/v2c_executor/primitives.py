@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from robot_description.catalog import HOLDER_SLOT, UTENSIL_HOLDER
 from v2c_vision.core import DetectedObject
 
 RUNNING, DONE, FAILED = "running", "done", "failed"
@@ -45,6 +46,8 @@ class PrimitiveConfig:
         place_settle: time a placed object is held on its support before the hand opens, so the
             servos' lag closes and it stands there (s).
         grasp_synergy: synergy of a closed grasp (0 open .. 1 closed).
+        pinch_synergy: synergy a pinch (:func:`pinch_grasp`) closes to: fully, the thumb and
+            fingers stop on the handle where they meet (about 0.9 without one).
         pour_angle: tilt of a held container when pouring (rad).
         pour_tilt_time: time to tilt it, and to tilt it back (s); tilted faster, it flung the
             contents out.
@@ -55,8 +58,17 @@ class PrimitiveConfig:
             against the way its mouth points once tilted (m): the contents slide out along the
             tilted container and land that much farther out.
         hold_time: how long ``hold`` keeps the object steady (s).
-        stir_radius: radius of stirring circles (m); stir_turns circles at stir_period (s) each.
-        cut_stroke: half length of a sawing stroke (m); cut_strokes strokes.
+        stir_radius: radius of the circles the tool's tip stirs (m), at most the opening's radius
+            less ``stir_margin``; stir_turns circles at stir_period (s) each.
+        stir_margin: least room (m) between the circling tip and the container's inside wall.
+        stir_depth: height of the stirring tip above the container's inside bottom (m).
+        tool_clearance: height (m) of a held tool's tip above a target's top or rim (and above
+            whatever stands near its way there) as it travels over it, before it goes down.
+        cut_stroke: half length of a sawing stroke (m) along the blade, at most the cut
+            object's radius less ``cut_margin``; cut_strokes strokes at cut_period (s) each.
+        cut_margin: least distance (m) the blade's tip stays inside the cut object's outline.
+        cut_depth: how far the blade's tip goes below the top of what it cuts by the last stroke
+            (m): it saws across the top (rigid fruit cannot be cut through in the simulation).
         push_distance: how far ``push`` moves the object (m).
         min_clearance: least clearance (m; negative: overlap) between the region a hand sweeps on
             its best approach (:data:`HAND_FOOTPRINT`, drawn with a margin) and the other objects'
@@ -82,6 +94,7 @@ class PrimitiveConfig:
     hand_time: float = 0.6
     place_settle: float = 0.4
     grasp_synergy: float = 0.9
+    pinch_synergy: float = 1.0
     pour_angle: float = 1.9
     pour_tilt_time: float = 3.0
     pour_dwell: float = 2.0
@@ -89,10 +102,16 @@ class PrimitiveConfig:
     pour_lead: float = 0.05
     hold_time: float = 2.0
     stir_radius: float = 0.025
+    stir_margin: float = 0.03
+    stir_depth: float = 0.025
     stir_turns: int = 3
-    stir_period: float = 1.0
-    cut_stroke: float = 0.04
+    stir_period: float = 1.5
+    tool_clearance: float = 0.03
+    cut_stroke: float = 0.03
     cut_strokes: int = 3
+    cut_margin: float = 0.01
+    cut_period: float = 1.5
+    cut_depth: float = 0.005
     push_distance: float = 0.08
     min_clearance: float = -0.02
     collision_force: float = 40.0
@@ -100,12 +119,20 @@ class PrimitiveConfig:
 
 @dataclass
 class Held:
-    """An object in a hand: its name, its pose in the grasp frame (fixed while held) and where it
-    stood when taken (world, m; ``place`` without target puts it back there)."""
+    """An object in a hand: its name, its pose in the grasp frame (fixed while held), where it
+    stood when taken (world, m; ``place`` without target puts it back there) and, for a tool,
+    its working tip in the grasp frame (m; the spoon head's or the blade's far end; ``None``:
+    the object's origin stands for it)."""
 
     name: str
     hand_to_object: pin.SE3
     taken_at: np.ndarray
+    tip: np.ndarray | None = None
+
+    @property
+    def working_point(self) -> np.ndarray:
+        """The point of the held object that does its work (grasp frame, m)."""
+        return self.hand_to_object.translation if self.tip is None else self.tip
 
 
 @dataclass
@@ -404,10 +431,11 @@ def grasp_approaches(obj: DetectedObject, side: str) -> list[tuple[np.ndarray, f
     better): for round objects every 10° within :data:`APPROACH_TURN` of the hand's natural
     direction (:data:`NATURAL_APPROACH`), preferring it, and for a cup the direction that puts
     its handle farthest from the palm; for boxes the horizontal face normals within
-    :data:`APPROACH_TURN` of it, preferring the closest (the closest alone when none is)."""
+    :data:`APPROACH_TURN` of it, preferring the closest (the closest alone when none is). A
+    standing tool's handle (:func:`pinched`) is approached as a round object is."""
     natural = NATURAL_APPROACH[side]
     rot = np.asarray(obj.rotation, float)
-    if obj.shape in ("cylinder", "sphere"):
+    if obj.shape in ("cylinder", "sphere") or pinched(obj):
         handles = obj.parts_of("grasp")
         _, _, vessel = _grasp_region(obj)
         handle = None
@@ -449,6 +477,65 @@ def grasp_pose(obj: DetectedObject, side: str, approach: np.ndarray | None = Non
     y = np.array([0.0, 0.0, -1.0 if side == "right" else 1.0])
     x = np.cross(y, z)
     return pin.SE3(np.column_stack([x, y, z]), centre - depth * z)
+
+
+PINCH_POINT = np.array([0.02, 0.0, 0.052])
+"""Where the thumb's tip meets the fingers' tips as the hand closes (grasp frame, m: 20 mm along
+the fingers, 52 mm out of the palm): a thin handle held there is pinched between them, at
+synergy 0.7–0.75 (spoon and knife handles, 8–22 mm, either way round; at 47 mm a floating knife
+handle was knocked away, at 35–40 mm the palm pushes it). A power grasp leaves 17 mm between the closed fingers and the palm, too loose for
+a spoon's 8–14 mm handle."""
+PINCH_WIDTH = 0.04
+"""Largest horizontal extent (m) of a standing object whose handle is pinched (a tool standing
+in a holder, seen from the side: its handle and the part of its head above the holder)."""
+PINCH_ABOVE = 0.25
+"""A handle is pinched this share of its seen length above its centre: the hand's lower fingers
+then stay over the holder's top (at the centre of a spoon's handle they were 3 mm above it)."""
+PINCH_UPRIGHT = np.cos(np.radians(30.0))
+"""A standing tool's long axis is within 30° of vertical (cosine)."""
+PINCH_ELONGATION = 2.0
+"""A standing tool is seen at least this many times as tall as it is wide (an egg, 4 cm round and
+a little taller, is not one)."""
+
+
+def pinched(obj: DetectedObject) -> bool:
+    """True for a tool standing up (its long axis within 30° of vertical, :data:`PINCH_ELONGATION`
+    times its horizontal extents, which are at most :data:`PINCH_WIDTH`) whose handle the vision
+    core reports as a ``grasp`` part: a hand pinches that handle (:func:`pinch_grasp`)."""
+    ext = np.asarray(obj.extent, float)
+    upright = float(obj.rotation[2, 2]) >= PINCH_UPRIGHT and ext[2] >= PINCH_ELONGATION * ext[:2].max()
+    return bool(obj.parts_of("grasp")) and upright and float(ext[:2].max()) <= PINCH_WIDTH
+
+
+def pinch_grasp(obj: DetectedObject, side: str, approach: np.ndarray) -> pin.SE3:
+    """Grasp frame pose (world) that pinches a standing tool's handle (:func:`pinched`) between
+    the thumb and the fingers: the point of its axis :data:`PINCH_ABOVE` of the handle's (its
+    ``grasp`` part's) seen length above the handle's centre at :data:`PINCH_POINT`,
+    the flexion axis y along the handle's axis (down for the right hand, up for the left, as a
+    side grasp), the palm facing it along ``approach`` (made perpendicular to the axis)."""
+    handle = max(obj.parts_of("grasp"), key=lambda p: p.pixel_count)
+    axis = np.asarray(obj.rotation[:, 2], float)
+    y = -axis if side == "right" else axis
+    z = np.asarray(approach, float) - float(np.asarray(approach) @ axis) * axis
+    z = z / np.linalg.norm(z)
+    x = np.cross(y, z)
+    rot = np.column_stack([x, y, z])
+    point = np.asarray(handle.position, float) + PINCH_ABOVE * float(handle.extent[2]) * axis
+    return pin.SE3(rot, point - rot @ PINCH_POINT)
+
+
+def tool_tip(obj: DetectedObject, objects: Mapping[str, DetectedObject]) -> np.ndarray | None:
+    """World point (m) of a standing tool's lower end, hidden in the utensil holder it stands in:
+    its axis followed down from what the camera sees of it to the slot's bottom (the holder's
+    seen top less the slot's depth, ``robot_description.catalog.HOLDER_SLOT``). ``None`` when no
+    holder is seen under it."""
+    axis = np.asarray(obj.rotation[:, 2], float)
+    low = np.asarray(obj.position, float) - axis * float(obj.extent[2]) / 2
+    holder = objects.get(UTENSIL_HOLDER.name)
+    if holder is None or float(np.linalg.norm(np.asarray(holder.position)[:2] - low[:2])) > PINCH_WIDTH:
+        return None
+    bottom = float(top(holder)[2]) - HOLDER_SLOT[2]
+    return low + axis * (bottom - float(low[2])) / float(axis[2])
 
 
 def footprint_distance(points: np.ndarray, obj: DetectedObject) -> np.ndarray:
@@ -504,8 +591,8 @@ def best_grasp(
     floor: float,
     min_clearance: float = -np.inf,
 ) -> pin.SE3:
-    """The side grasp among :func:`grasp_approaches` whose swept hand region keeps clearest of the
-    other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), among those
+    """The side grasp (a pinch for a standing tool, :func:`pinch_grasp`) among
+    :func:`grasp_approaches` whose swept hand region keeps clearest of the other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), among those
     at least ``min_clearance`` clear, its frame raised to at least ``floor`` (m, world z).
 
     An approach whose hand would sweep close to a low neighbour (under :data:`CLEARANCE_WANTED`)
@@ -524,6 +611,11 @@ def best_grasp(
     # the heights at which the palm passes just over a neighbour's top (see hand_clearance)
     over = sorted(float(top(o)[2]) + LOWEST_FINGER + 1e-3 for o in others)
     for z, pref in grasp_approaches(obj, side):
+        if pinched(obj):  # the handle at the pinch point: no other height
+            g = pinch_grasp(obj, side, z)
+            clearance = hand_clearance(g, others)
+            scored.append((min(clearance, CLEARANCE_WANTED) + pref, clearance, g))
+            continue
         base = grasp_pose(obj, side, z)
         low = max(float(base.translation[2]), floor)
         heights = [low, *(h for h in over if low < h <= min(highest, low + GRASP_RAISE))]
@@ -674,7 +766,7 @@ class Reach(Primitive):
             grasps = bimanual_grasps(obj)
         else:
             grasps = {s: best_grasp(obj, s, view.objects, floor, c.min_clearance) for s in self.sides}
-        along = 0.0 if len(self.sides) == 2 else c.finger_offset
+        along = 0.0 if len(self.sides) == 2 or pinched(obj) else c.finger_offset
         grasps = {
             s: pin.SE3(g.rotation, g.translation - c.grasp_clearance * g.rotation[:, 2] - along * g.rotation[:, 0])
             for s, g in grasps.items()
@@ -719,17 +811,20 @@ class Reach(Primitive):
 
 
 class Take(Reach):
-    """Reach, close the hand(s) (the grasp must be felt), lift the object."""
+    """Reach, close the hand(s) (the grasp must be felt; a standing tool's handle is pinched),
+    lift the object. A tool taken out of its holder keeps its tip (:func:`tool_tip`) in the hand's
+    frame."""
 
     name = "take"
 
     def plan(self, view: WorldView) -> list[Phase]:
         c = self.config
         lift = np.array([0.0, 0.0, c.lift])
+        synergy = c.pinch_synergy if pinched(_seen(view, self.obj)) else c.grasp_synergy
         return [
             Hand("open", {s: 0.0 for s in self.sides}, c.hand_time),
             *super().plan(view),
-            Hand("close", {s: c.grasp_synergy for s in self.sides}, c.hand_time, check_grasp=True),
+            Hand("close", {s: synergy for s in self.sides}, c.hand_time, check_grasp=True),
             Move("lift", lambda v: {s: offset(v.hand_pose[s], lift) for s in self.sides}, c, via=True),
         ]
 
@@ -738,8 +833,15 @@ class Take(Reach):
             obj = view.objects.get(self.obj)
             if obj is not None:
                 world_obj = pin.SE3(np.asarray(obj.rotation, float), np.asarray(obj.position, float))
+                tip = tool_tip(obj, view.objects) if pinched(obj) else None
                 for s in self.sides:
-                    view.held[s] = Held(self.obj, view.hand_pose[s].actInv(world_obj), world_obj.translation.copy())
+                    hand = view.hand_pose[s]
+                    view.held[s] = Held(
+                        self.obj,
+                        hand.actInv(world_obj),
+                        world_obj.translation.copy(),
+                        None if tip is None else hand.actInv(tip),
+                    )
 
 
 class Hold(Take):
@@ -941,59 +1043,116 @@ def _worked_on(view: WorldView, side: str, obj: str, target: str | None, tool: s
     return _seen(view, name)
 
 
-class Stir(Primitive):
-    """Lower the held tool into the container (the command's object, or its target when the
-    object is the tool) and move it in circles."""
+def _tip_pose(rot: np.ndarray, tip: np.ndarray, point: np.ndarray) -> pin.SE3:
+    """Hand pose of orientation ``rot`` that puts a held tool's tip (grasp frame) at a world point (m)."""
+    return pin.SE3(rot, np.asarray(point, float) - rot @ tip)
+
+
+def tip_travel_height(
+    start: np.ndarray, end: np.ndarray, others: list[DetectedObject], clearance: float, samples: int = 25
+) -> float:
+    """Height (m, world z) at which a held tool's tip travels from ``start`` to above ``end``
+    (world points): at least both points' heights, and ``clearance`` above the top of every
+    object whose footprint comes within :data:`HAND_REACH` of the straight way between them."""
+    s = np.linspace(0.0, 1.0, samples)[:, None]
+    way = ((1.0 - s) * np.asarray(start, float) + s * np.asarray(end, float))[:, :2]
+    height = max(float(start[2]), float(end[2]))
+    for o in others:
+        if np.any(footprint_distance(way, o) < HAND_REACH):
+            height = max(height, float(top(o)[2]) + clearance)
+    return height
+
+
+class _ToolUse(Primitive):
+    """Base of what a held tool does over a target: the tool's tip (:attr:`Held.working_point`)
+    rises straight up to a travel height clear of what stands near its way
+    (:func:`tip_travel_height`), travels over the target, goes down to the start of the work;
+    the hand keeps the orientation it took the tool with."""
+
+    def _tool(self, view: WorldView, tool: str) -> tuple[DetectedObject, Held, np.ndarray, np.ndarray]:
+        """(what is worked on, the held tool, the hand's orientation, the tip in the grasp frame)."""
+        side = self.sides[0]
+        tgt = _worked_on(view, side, self.obj, self.target, tool)
+        held = view.held[side]
+        return tgt, held, view.hand_pose[side].rotation.copy(), held.working_point
+
+    def _approach(
+        self, view: WorldView, tgt: DetectedObject, held: Held, rot: np.ndarray, tip: np.ndarray, over: np.ndarray
+    ) -> list[Phase]:
+        """Phases that bring the tip from where it is to ``over`` (world, above the target)."""
+        c, side = self.config, self.sides[0]
+        now = view.hand_pose[side].act(tip)
+        others = [o for n, o in view.objects.items() if n not in (tgt.name, held.name, "table")]
+        height = tip_travel_height(now, over, others, c.tool_clearance)
+        up = np.array([now[0], now[1], height])
+        across = np.array([over[0], over[1], height])
+        phases: list[Phase] = []
+        if height - now[2] > c.via_tolerance:
+            phases.append(Move("rise", lambda v: {side: _tip_pose(rot, tip, up)}, c, via=True))
+        phases.append(Move("over target", lambda v: {side: _tip_pose(rot, tip, across)}, c, via=True))
+        if height - over[2] > c.via_tolerance:
+            phases.append(Move("above", lambda v: {side: _tip_pose(rot, tip, over)}, c, via=True))
+        return phases
+
+
+class Stir(_ToolUse):
+    """Bring the held tool's tip over the container (the command's object, or its target when the
+    object is the tool), lower it to ``stir_depth`` above the inside bottom, move it in
+    ``stir_turns`` circles of ``stir_radius`` (less where the opening is narrow), raise it."""
 
     name = "stir"
 
     def plan(self, view: WorldView) -> list[Phase]:
-        c = self.config
-        side = self.sides[0]
-        tgt = _worked_on(view, side, self.obj, self.target, "tool to stir with")
+        c, side = self.config, self.sides[0]
+        tgt, held, rot, tip = self._tool(view, "tool to stir with")
         centre = opening(tgt)
-        hand = view.hand_pose[side]
-        inside = pin.SE3(hand.rotation.copy(), centre + np.array([0.0, 0.0, 0.06]))
-        above = offset(inside, [0.0, 0.0, c.lift])
+        rim = max(float(centre[2]), float(top(tgt)[2]))
+        over = np.array([centre[0], centre[1], rim + c.tool_clearance])
+        inside = np.array([centre[0], centre[1], float(tgt.position[2]) - float(tgt.extent[2]) / 2 + c.stir_depth])
+        radius = float(np.clip(0.5 * float(np.min(tgt.extent[:2])) - c.stir_margin, 0.0, c.stir_radius))
         period = c.stir_period
 
         def circle(v: WorldView, t: float) -> dict[str, pin.SE3]:
-            ramp = min(t / period, 1.0)
+            ramp = min(t / period, 1.0)  # from the centre out onto the circle during the first turn
             ang = 2 * np.pi * t / period
-            d = c.stir_radius * ramp * np.array([np.cos(ang) - 1.0 if ramp < 1 else np.cos(ang), np.sin(ang), 0.0])
-            return {side: offset(inside, d)}
+            d = radius * ramp * np.array([np.cos(ang), np.sin(ang), 0.0])
+            return {side: _tip_pose(rot, tip, inside + d)}
 
         return [
-            Move("over target", lambda v: {side: above}, c, via=True),
-            Move("lower", lambda v: {side: inside}, c),
+            *self._approach(view, tgt, held, rot, tip, over),
+            Move("lower", lambda v: {side: _tip_pose(rot, tip, inside)}, c),
             Path("stir", circle, c.stir_turns * period),
-            Move("raise", lambda v: {side: above}, c, via=True),
+            Move("raise", lambda v: {side: _tip_pose(rot, tip, over)}, c, via=True),
         ]
 
 
-class Cut(Primitive):
-    """Sawing strokes with the held knife over the target object (the command's object is the
-    thing cut when the hand holds a knife; the held tool otherwise)."""
+class Cut(_ToolUse):
+    """Sawing strokes of the held knife's tip across the top of the target object (the command's
+    object is the thing cut when the hand holds a knife; the held tool otherwise): over it, down
+    onto its top, ``cut_strokes`` strokes of ±``cut_stroke`` (less on a small fruit) along the
+    blade (its horizontal width as perceived) sinking to ``cut_depth`` below the top, back up."""
 
     name = "cut"
 
     def plan(self, view: WorldView) -> list[Phase]:
-        c = self.config
-        side = self.sides[0]
-        tgt = _worked_on(view, side, self.obj, self.target, "knife to cut with")
-        hand = view.hand_pose[side]
-        over = pin.SE3(hand.rotation.copy(), top(tgt) + np.array([0.0, 0.0, 0.08]))
-        along = np.asarray(tgt.rotation[:, 0], float)
-        period = 1.0
+        c, side = self.config, self.sides[0]
+        tgt, held, rot, tip = self._tool(view, "knife to cut with")
+        surface = top(tgt)
+        over = surface + np.array([0.0, 0.0, c.tool_clearance])
+        along = _horizontal(rot @ held.hand_to_object.rotation[:, 0])
+        half = float(np.clip(0.5 * float(np.min(tgt.extent[:2])) - c.cut_margin, 0.0, c.cut_stroke))
+        period, strokes = c.cut_period, c.cut_strokes
 
         def saw(v: WorldView, t: float) -> dict[str, pin.SE3]:
-            depth = -0.03 * min(t / (c.cut_strokes * period), 1.0)
-            return {side: offset(over, c.cut_stroke * np.sin(2 * np.pi * t / period) * along + [0.0, 0.0, depth])}
+            depth = -c.cut_depth * min(t / (strokes * period), 1.0)
+            stroke = half * np.sin(2 * np.pi * t / period) * along
+            return {side: _tip_pose(rot, tip, surface + stroke + np.array([0.0, 0.0, depth]))}
 
         return [
-            Move("over object", lambda v: {side: over}, c),
-            Path("saw", saw, c.cut_strokes * period),
-            Move("raise", lambda v: {side: offset(over, [0.0, 0.0, 0.05])}, c, via=True),
+            *self._approach(view, tgt, held, rot, tip, over),
+            Move("onto", lambda v: {side: _tip_pose(rot, tip, surface)}, c),
+            Path("saw", saw, strokes * period),
+            Move("raise", lambda v: {side: _tip_pose(rot, tip, over)}, c, via=True),
         ]
 
 

@@ -21,7 +21,15 @@ import cv2
 import numpy as np
 import pybullet as pb
 
-from robot_description.catalog import CATALOG, TABLE, TABLE_SIZE, ObjectSpec
+from robot_description.catalog import (
+    CATALOG,
+    HOLDER_BOTTOM,
+    HOLDER_TOOLS,
+    TABLE,
+    TABLE_SIZE,
+    UTENSIL_HOLDER,
+    ObjectSpec,
+)
 from v2c_common.seeding import derive_seed
 from v2c_sim.plant import PlantConfig, RobotPlant
 from v2c_sim.world import Lighting, World, WorldConfig, yaw_pose
@@ -39,6 +47,9 @@ HAND_SIDE_Y: dict[str, tuple[float, float]] = {
 works on: its own half and 15 cm past the middle; both hands together: the middle 30 cm."""
 TASK_LAYOUT_TRIES = 50
 """Times the task's (required) objects of a task layout are drawn afresh together before giving up."""
+HOLDER_SETTLE = 1.0
+"""Extra time (s) a scene with a tool in the utensil holder settles: the knife, heavier at its
+handle than over its blade's tip, leans over against the slot's wall in about 0.5 s."""
 HAND_ROOM = 0.10
 """Clearance (m) a person setting the table for a task leaves around the task's objects (a
 ``required_gap``): about a hand's width, so a hand's approach passes beside the neighbours."""
@@ -75,6 +86,10 @@ class SceneConfig:
         random_textures: give the table top one of ``NUM_TEXTURES`` procedural textures (wood grain
             or stone speckle), tinted at random, and the floor a random grey (off by default:
             texture sampling costs about 6 % of a head-camera frame).
+        tool_holder: a required tool (one of ``HOLDER_TOOLS``) that stands head down in the
+            utensil holder (``robot_description.catalog.UTENSIL_HOLDER``, named ``"utensil
+            holder"`` in the scene) where the tool would lie: the holder takes the tool's place
+            in the layout and the tool stands in it (``None``: every tool lies on the table).
         with_robot: spawn the robot.
         settle_time: simulated time stepped after spawning so everything is at rest (s).
         world: physics settings of the scene's world.
@@ -95,6 +110,7 @@ class SceneConfig:
     random_colors: bool = True
     random_light: bool = True
     random_textures: bool = False
+    tool_holder: str | None = None
     with_robot: bool = True
     settle_time: float = 0.3
     world: WorldConfig = field(default_factory=WorldConfig)
@@ -111,6 +127,10 @@ class SceneConfig:
             raise ValueError(
                 f"num_objects must be between len(required)={len(self.required)} and {len(pool)} available objects"
             )
+        if self.tool_holder is not None and (
+            self.tool_holder not in HOLDER_TOOLS or self.tool_holder not in self.required
+        ):
+            raise ValueError(f"tool_holder must be a required one of {HOLDER_TOOLS}, got {self.tool_holder!r}")
         if self.num_distractors < 0 or self.settle_time < 0 or self.required_gap < 0:
             raise ValueError("num_distractors, settle_time and required_gap must be >= 0")
         table_far = self.table_distance + TABLE_SIZE[1]
@@ -300,7 +320,7 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
         raise RuntimeError(f"only {len(names)} objects fit the candidates and max_large={config.max_large}")
     # place the biggest footprints first; with a task layout, the task's (required) objects first
     task_first = config.required_y is not None or config.required_gap > config.gap
-    names.sort(key=lambda n: (task_first and n not in config.required, -CATALOG[n].size[0] * CATALOG[n].size[1]))
+    names.sort(key=lambda n: (task_first and n not in config.required, -_area(_layout_spec(config, n))))
     placed: list[tuple[np.ndarray, bool]] = []
     spawned: list[tuple[str, int, float, tuple[float, float]]] = []
     task = [n for n in names if n in config.required] if task_first else []
@@ -327,14 +347,20 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
                 name = spare.pop(0)
         spec = CATALOG[name]
         scale, (x, y, yaw) = laid_out[name]
+        pose = yaw_pose(x, y, top + SPAWN_CLEARANCE, yaw)
+        if name == config.tool_holder:  # the holder where the tool would lie, the tool standing in it
+            holder = world.load_urdf(UTENSIL_HOLDER.urdf, pose)
+            body = world.load_urdf(spec.urdf, pose @ standing_in_holder(spec, scale), scale=scale)
+            for b, s in ((body, spec), (holder, UTENSIL_HOLDER)):
+                if config.random_colors:
+                    _recolor(world, rng, b, s)
+            spawned.append((name, body, scale, (spec.size[2] * scale, spec.size[1] * scale)))
+            spawned.append((UTENSIL_HOLDER.name, holder, 1.0, UTENSIL_HOLDER.size[:2]))
+            continue
         length, width = spec.size[0] * scale, spec.size[1] * scale
-        body = world.load_urdf(spec.urdf, yaw_pose(x, y, top + SPAWN_CLEARANCE, yaw), scale=scale)
+        body = world.load_urdf(spec.urdf, pose, scale=scale)
         if config.random_colors:
-            base = _random_color(rng)
-            for link in range(-1, len(spec.parts) - 1):
-                jitter = rng.uniform(-0.08, 0.08, 3)
-                color = [*np.clip(np.asarray(base[:3]) + jitter, 0, 1).tolist(), 1.0]
-                pb.changeVisualShape(body, link, rgbaColor=color, physicsClientId=c)
+            _recolor(world, rng, body, spec)
         spawned.append((name, body, scale, (length, width)))
 
     blocks: list[tuple[int, tuple[float, float]]] = []
@@ -366,7 +392,7 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
     table = SpawnedObject("table", TABLE, table_body, table_id, 1.0, (TABLE_SIZE[0], TABLE_SIZE[1]))
     objects: dict[str, SpawnedObject] = {}
     for name, body, scale, footprint in spawned:
-        spec = CATALOG[name]
+        spec = UTENSIL_HOLDER if name == UTENSIL_HOLDER.name else CATALOG[name]
         entry = world.label(body, name, list(spec.parts.values()))
         objects[name] = SpawnedObject(name, spec, body, entry.instance_id, scale, footprint)
     distractors = [
@@ -375,19 +401,53 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
     ]
     if robot is not None:
         world.label(robot.body, "robot")
-    world.step(round(config.settle_time / config.world.time_step))
+    settle = config.settle_time + (HOLDER_SETTLE if config.tool_holder else 0.0)
+    world.step(round(settle / config.world.time_step))
     return Scene(seed, config, world, table, objects, distractors, robot)
+
+
+def _layout_spec(config: SceneConfig, name: str) -> ObjectSpec:
+    """What stands on the table for a catalog object: the utensil holder for the config's
+    ``tool_holder``, else the object itself."""
+    return UTENSIL_HOLDER if name == config.tool_holder else CATALOG[name]
+
+
+def _area(spec: ObjectSpec) -> float:
+    """Bounding footprint area (m²) of an object at scale 1."""
+    return spec.size[0] * spec.size[1]
+
+
+def standing_in_holder(spec: ObjectSpec, scale: float) -> np.ndarray:
+    """Pose (4×4) of a tool's frame in the utensil holder's frame when the tool stands in the slot
+    head down: its x axis (handle to head) down, its z (thickness) along the holder's x, its tip
+    1 mm above the slot's bottom, its thinner head near the middle of the slot."""
+    tip = spec.bounds[1][0] * scale
+    pose = np.eye(4)
+    pose[:3, :3] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]])
+    pose[:3, 3] = [-0.004 * scale, 0.0, HOLDER_BOTTOM + tip + 0.001]
+    return pose
+
+
+def _recolor(world: World, rng: np.random.Generator, body: int, spec: ObjectSpec) -> None:
+    """Give a body a random colour, each link jittered about it."""
+    base = _random_color(rng)
+    for link in range(-1, len(spec.parts) - 1):
+        jitter = rng.uniform(-0.08, 0.08, 3)
+        color = [*np.clip(np.asarray(base[:3]) + jitter, 0, 1).tolist(), 1.0]
+        pb.changeVisualShape(body, link, rgbaColor=color, physicsClientId=world.client)
 
 
 def _draw_pose(
     rng: np.random.Generator, config: SceneConfig, placed: list[tuple[np.ndarray, bool]], name: str
 ) -> tuple[float, tuple[float, float, float]]:
-    """Draw a catalog object's scale and a free pose for it (:func:`_place`)."""
-    spec = CATALOG[name]
-    scale = float(rng.uniform(*spec.scale_range))
+    """Draw a catalog object's scale and a free pose for it (:func:`_place`); for the
+    ``tool_holder`` tool, a free pose for the holder it stands in."""
+    scale = float(rng.uniform(*CATALOG[name].scale_range))
+    spec = _layout_spec(config, name)
+    size = 1.0 if spec is UTENSIL_HOLDER else scale  # the holder is not scaled
     lo, hi = spec.bounds
-    offset = ((lo[0] + hi[0]) / 2 * scale, (lo[1] + hi[1]) / 2 * scale)
-    length, width = spec.size[0] * scale, spec.size[1] * scale
+    offset = ((lo[0] + hi[0]) / 2 * size, (lo[1] + hi[1]) / 2 * size)
+    length, width = spec.size[0] * size, spec.size[1] * size
     return scale, _place(rng, config, placed, length, width, name, offset, required=name in config.required)
 
 
