@@ -67,9 +67,9 @@ def main() -> None:
         what = "untrained paper LSTM-512 (no model folder)" if untrained else str(model_dir)
         tr = Translator.load(model_dir)
         feats = tr.extract(clip)
-        print(
-            f"\nmodel: {what} ({tr.model.cfg.arch} {tr.model.cfg.rnn}, hidden {tr.model.cfg.hidden}, {tr.extractor_name})"
-        )
+        from v2c_translator.evaluation import model_label
+
+        print(f"\nmodel: {what} ({model_label(tr.config)}, {tr.extractor_name})")
         print("\n| step | median ms | output |\n|---|---|---|")
         for beam in (1, 3):
             s = _median_s(lambda b=beam: tr.translate_features(feats, beam=b), args.repeats)
