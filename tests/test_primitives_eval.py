@@ -26,3 +26,14 @@ def test_one_reach_episode_is_judged_tabled_and_written(tmp_path: Path) -> None:
     assert "| reach | righthand | 1 | 1 |" in table
     assert main(["primitives", "--verbs", "fly"]) == 2
     assert main(["primitives", "--verbs", "stir", "--hands", "bothhand"]) == 2  # a one-hand verb
+
+
+def test_a_command_refused_as_it_is_submitted_fails_the_episode_with_its_reason() -> None:
+    """Seed 4012, stir with the right hand: the pan stands 1.00 m from the right shoulder, so
+    ``stir pan`` is refused when submitted, while ``take spoon`` runs. The episode counted as the
+    take's "ok" before (its tip never in the pan); it is now refused, with the reason."""
+    from v2c_executor.evaluate import run_episode
+
+    ep = run_episode("stir", "righthand", 4012, 60.0)
+    assert ep.commands == ["righthand take spoon", "righthand stir pan"]
+    assert ep.result == "refused" and "unreachable" in ep.reason and not ep.success

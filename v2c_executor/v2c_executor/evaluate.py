@@ -157,8 +157,8 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
         robot = KinematicModel(default_spec())
         ex = Executor(robot, SimPlant(plant, robot))
         ex.set_objects(seen)
-        for c in commands:
-            ex.submit(c)
+        # a command refused as it is submitted (e.g. a target out of reach) never reaches the history
+        refused = [st for st in (ex.submit(c) for c in commands) if st.result == "refused"]
         soles0 = {s: plant.frame_pose(s)[:2, 3].copy() for s in (H.LEFT_SOLE, H.RIGHT_SOLE)}
         body = np.array([n in robot.joint_names for n in plant.joint_names])
         lo, hi = plant.lower[body], plant.upper[body]
@@ -183,7 +183,7 @@ def run_episode(verb: str, hand: str, seed: int, max_time: float) -> Episode:
                 monitor()
                 if ex.status.primitive in ("stir/stir", "cut/saw"):
                     worked.append(tip_works(scene, verb, obj, target))
-        last = ex.history[-1] if ex.history else ex.status
+        last = refused[0] if refused else ex.history[-1] if ex.history else ex.status
         ep.result, ep.reason = last.result or last.state, last.reason
         heights = []
         if verb == "take" and ep.result == "ok":
