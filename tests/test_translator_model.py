@@ -397,3 +397,18 @@ def test_an_ensemble_folder_saves_loads_and_refuses_members_that_disagree(tmp_pa
     with pytest.raises(ModelLoadError, match=r"missing model-1\.pt"):
         Translator.load(tmp_path / "ens")
     assert train_main(["--config", str(tmp_path / "ens" / "config.json")]) == 1
+
+
+def test_every_member_of_the_committed_model_can_be_retrained_from_its_config() -> None:
+    """``v2c-train --config models/translator/config.json --member K`` reads member K's training
+    entry as a TrainConfig: every entry must be one (a run trained with options since removed
+    would fail there)."""
+    import json
+    from pathlib import Path
+
+    from v2c_translator.train import TrainConfig
+
+    config = json.loads((Path(__file__).resolve().parents[1] / "models" / "translator" / "config.json").read_text())
+    for entry in config.get("members", [config]):
+        cfg = TrainConfig(**(entry["train"] | {"test_splits": tuple(entry["train"]["test_splits"])}))
+        assert cfg.extractor == config["extractor"] and cfg.seed == entry["seed"]
