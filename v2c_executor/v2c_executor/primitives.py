@@ -794,7 +794,7 @@ class Reach(Primitive):
             if float(np.linalg.norm(way)) > c.pregrasp:
                 short = a.translation - (a.translation - start) * (c.pregrasp / float(np.linalg.norm(way)))
                 own = path_blocker_top(start, short, [obj])
-                blocker = own if blocker is None else max(blocker, own or blocker)
+                blocker = max((t for t in (blocker, own) if t is not None), default=None)
             if blocker is not None:  # e.g. a tall bottle under the hand's home pose: travel over it
                 height = max(height, blocker + LOWEST_FINGER + 0.02)
                 travel[s] = pin.SE3(a.rotation, np.array([a.translation[0], a.translation[1], height]))
