@@ -193,3 +193,12 @@ def test_the_executor_table_is_set_for_the_tasks_objects_and_hand() -> None:
     assert executor_objects(("bothhand take tray", "bothhand place tray")) == (("tray",), "both")
     objects, side = executor_objects(TASKS["serve-milk"])  # right and left hand: anywhere
     assert side == "" and set(objects) == {"milk box", "bowl", "apple"}
+
+
+def test_a_tool_stands_in_the_holder_only_for_stirring_and_cutting() -> None:
+    from v2c_bringup.tasks import TASKS, holder_tool
+
+    assert holder_tool(TASKS["cut-orange"]) == "knife"
+    assert holder_tool(("lefthand take spoon", "lefthand stir bowl")) == "spoon"
+    assert holder_tool(("righthand take knife", "righthand place knife")) is None  # no stir or cut
+    assert holder_tool(TASKS["pour-milk"]) is None

@@ -36,6 +36,10 @@ def test_refuses_bad_commands_without_moving_and_streams_the_camera(start_node, 
         "seed:=4",
         "-p",
         "camera_rate:=5.0",
+        "-p",
+        "objects:=knife,apple",
+        "-p",
+        "tool_holder:=knife",
         env_extra={"FASTRTPS_DEFAULT_PROFILES_FILE": str(PROFILE)},
     )
     node = probe.node
@@ -54,6 +58,7 @@ def test_refuses_bad_commands_without_moving_and_streams_the_camera(start_node, 
     assert depth[-1].encoding == "32FC1" and info[-1].k[0] > 0
     table = json.loads(labels[-1].data)
     assert "table" in table["instances"].values() and "grasp" in table["affordances"].values()
+    assert {"knife", "apple", "utensil holder"} <= set(table["instances"].values()), table  # the knife stands in it
     assert probe.spin_until(lambda: commands.get_subscription_count() > 0, 30.0)
 
     before = np.array(joints[-1].position)

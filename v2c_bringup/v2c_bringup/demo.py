@@ -273,7 +273,7 @@ def run_loop(
     composed: bool = False,
 ) -> tuple[LoopRecord, str]:
     """Run the nodes on ``demo`` (the executor node's scene ``executor_params``: seed, num_objects,
-    objects, objects_side; node logs in ``logs``): returns what
+    objects, objects_side, tool_holder; node logs in ``logs``): returns what
     was observed and "", or the record so far and why the loop did not complete."""
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Image
@@ -449,7 +449,13 @@ def print_report(demo: Demonstration, record: LoopRecord) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> int:
     """Run the demo; see the module docstring for the exit status."""
     args = _parse_args(argv)
-    from v2c_bringup.tasks import executor_objects, model_corpus_config, render_demonstration, task_commands
+    from v2c_bringup.tasks import (
+        executor_objects,
+        holder_tool,
+        model_corpus_config,
+        render_demonstration,
+        task_commands,
+    )
     from v2c_translator.translate_cli import default_model_dir
 
     t0 = time.monotonic()
@@ -495,7 +501,8 @@ def main(argv: list[str] | None = None) -> int:
         demo,
         model_dir,
         {"seed": robot_seed, "num_objects": EXECUTOR_OBJECTS, "objects": ",".join(scene_objects)}
-        | ({"objects_side": side} if side else {}),
+        | ({"objects_side": side} if side else {})
+        | ({"tool_holder": tool} if (tool := holder_tool(demo.commands)) else {}),
         domain,
         out,
         args.timeout - (time.monotonic() - t0),

@@ -5,7 +5,7 @@ and mappable by the executor (:func:`v2c_executor.lexicon.map_command`), so the 
 human's rendering and the robot's primitives. :func:`render_demonstration` renders a task with the
 SIM-V2C generator into an IIT-V2C-layout folder (``test.txt`` + ``videos/``) that the video
 publisher reads as a clip list; :func:`executor_objects` says what the executor's scene must hold
-and on which side of the table.
+and on which side of the table, :func:`holder_tool` which tool stands in a utensil holder.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ TASKS: dict[str, tuple[str, ...]] = {
     "move-apple": ("lefthand take apple", "lefthand place apple"),
     "reach-orange": ("righthand reach orange",),
     "fruit-to-bowl": ("righthand transfer orange to bowl",),
+    "cut-orange": ("righthand take knife", "righthand cut orange"),
     "serve-milk": (
         "righthand take milk box",
         "righthand pour milk to bowl",
@@ -136,6 +137,20 @@ def executor_objects(commands: tuple[str, ...]) -> tuple[tuple[str, ...], str]:
         (only,) = sides
         side = only[0] if len(only) == 1 else "both"
     return required, side
+
+
+def holder_tool(commands: tuple[str, ...]) -> str | None:
+    """The tool of ``commands`` that should stand head down in the executor scene's utensil holder
+    (``v2c_sim.scene.SceneConfig.tool_holder``): the first required object (:func:`executor_objects`)
+    that the holder takes, when a command stirs or cuts; else None."""
+    from v2c_common.language import parse
+    from v2c_executor.evaluate import TOOL_VERBS
+    from v2c_executor.lexicon import map_command
+    from v2c_sim.scene import HOLDER_TOOLS
+
+    if not any(map_command(parse(text)).primitive in TOOL_VERBS for text in commands):
+        return None
+    return next((n for n in executor_objects(commands)[0] if n in HOLDER_TOOLS), None)
 
 
 def model_corpus_config(model_dir: Path) -> GeneratorConfig | None:

@@ -34,7 +34,14 @@ from typing import Any
 
 import numpy as np
 
-from v2c_bringup.tasks import TaskError, check_commands, executor_objects, model_corpus_config, render_demonstration
+from v2c_bringup.tasks import (
+    TaskError,
+    check_commands,
+    executor_objects,
+    holder_tool,
+    model_corpus_config,
+    render_demonstration,
+)
 
 SEED_OFFSET = 7_000_000
 """Demonstration scene seeds are ``SEED_OFFSET + --seed + episode``: not among SIM-V2C's (hashed) video seeds."""
@@ -164,6 +171,7 @@ def execute(
         required_y=HAND_SIDE_Y.get(side),
         required_gap=HAND_ROOM,
         num_distractors=1,
+        tool_holder=holder_tool(tuple(truth)),
         plant=PlantConfig(omega_dt=0.3),
     )
     outcomes: list[StepOutcome] = []
@@ -251,6 +259,18 @@ def contact_sheet(path: Path, tiles: list[tuple[np.ndarray, np.ndarray, np.ndarr
     cv2.imwrite(str(path), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
 
 
+def _write(args: argparse.Namespace, model_dir: Path, episodes: list[Episode], planned: int) -> None:
+    """Write ``--markdown`` and ``--json`` for the episodes done so far (of ``planned``)."""
+    seeds = f"seeds {SEED_OFFSET + args.seed}..{SEED_OFFSET + args.seed + planned - 1}"
+    done = "" if len(episodes) == planned else f" ({len(episodes)} of {planned} episodes done)"
+    if args.markdown:
+        header = f"# v2c-eval watch-and-act\n\nmodel {model_dir}, {seeds}{done}\n\n"
+        args.markdown.write_text(header + summarise(episodes) + "\n")
+    if args.json:
+        doc = {"model": str(model_dir), "planned": planned, "episodes": [asdict(e) for e in episodes]}
+        args.json.write_text(json.dumps(doc, indent=2) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``v2c-eval watch-and-act``."""
     ap = argparse.ArgumentParser(prog="v2c-eval watch-and-act", description=__doc__.split("\n\n")[0])
@@ -319,15 +339,8 @@ def main(argv: list[str] | None = None) -> int:
                 s.result for s in ep.given_true
             )
             tiles.append((frames[len(frames) // 2], third_true, third_e2e, why))
-    table = summarise(episodes)
-    print(table)
-    header = f"# v2c-eval watch-and-act\n\nmodel {model_dir}, seeds {SEED_OFFSET + args.seed}..{SEED_OFFSET + args.seed + len(kinds) - 1}\n\n"
-    if args.markdown:
-        args.markdown.write_text(header + table + "\n")
-    if args.json:
-        args.json.write_text(
-            json.dumps({"model": str(model_dir), "episodes": [asdict(e) for e in episodes]}, indent=2) + "\n"
-        )
+        _write(args, model_dir, episodes, len(kinds))  # after every episode: a stopped run keeps what it did
+    print(summarise(episodes))
     if args.sheet and tiles:
         contact_sheet(args.sheet, tiles)
         print(f"contact sheet of {len(tiles)} failure(s): {args.sheet}")

@@ -3,7 +3,9 @@
 
 Owns a v2c_sim scene (table, ``num_objects`` objects, robot; ``seed``). ``objects``: catalog names,
 comma-separated, the scene must hold; when ``objects_side`` (``right``, ``left`` or ``both``) is
-given they stand on that hand's side of the table, with ``objects_gap`` m of room around each. It
+given they stand on that hand's side of the table, with ``objects_gap`` m of room around each;
+``tool_holder`` names one of them, a tool (spoon or knife) that stands head down in the utensil
+holder, as the stir and cut primitives take it ("": every tool lies on the table). It
 drives its robot through the executor core at ``control_rate`` Hz of simulated time, ``loop_period`` s of simulated time per timer tick
 (the simulation runs as fast as the machine allows, at most in real time).
 
@@ -63,6 +65,7 @@ class ExecutorNode(Node):
             "objects": self.declare_parameter("objects", "").value,
             "objects_side": self.declare_parameter("objects_side", "").value,
             "objects_gap": self.declare_parameter("objects_gap", HAND_ROOM).value,
+            "tool_holder": self.declare_parameter("tool_holder", "").value,
             "control_rate": self.declare_parameter("control_rate", 500.0).value,
             "loop_period": self.declare_parameter("loop_period", 0.02).value,
             "camera_rate": self.declare_parameter("camera_rate", 10.0).value,
@@ -94,6 +97,7 @@ class ExecutorNode(Node):
                 required=required,
                 required_y=HAND_SIDE_Y.get(side),
                 required_gap=float(p["objects_gap"]),
+                tool_holder=str(p["tool_holder"]) or None,
                 plant=plant,
             )
             self.scene = build_scene(int(p["seed"]), scene_config)
