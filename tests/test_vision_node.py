@@ -120,6 +120,21 @@ def test_frames_in_markers_out_with_stable_ids(start_node, probe) -> None:
     assert np.linalg.norm(objs["cup"].position - np.array(CUP.position)) < 2e-3
     assert {p.affordance for p in objs["cup"].parts} == {"grasp", "contain"}
     assert arrays[-1].markers[0].header.frame_id == "world"
+
+    # a plate between the camera and the box (a hand, for the camera): the box is remembered
+    eye = T_CAM[:3, 3]
+    plate = sy.Box(0, list(np.array(BOX.position) + 0.4 * (eye - BOX.position)), np.eye(3), [0.16, 0.05, 0.16])
+    hidden = sy.render([CUP, plate], K, T_CAM, W, H, ground_z=0.75)
+    overrides = {
+        "rgb": numpy_to_image(hidden.rgb, "rgb8"),
+        "depth": numpy_to_image(hidden.depth, "32FC1"),
+        "instance": numpy_to_image(hidden.instance, "32SC1"),
+        "affordance": numpy_to_image(hidden.affordance, "32SC1"),
+    }
+    assert cam.publish_until(13, lambda: cam.answer(13) is not None, overrides)
+    kept = {o.name: o for o in objects_from_markers(cam.answer(13))}
+    assert set(kept) == {"milk box", "cup"} and kept["milk box"].pixel_count == 0 and kept["cup"].pixel_count > 0
+    np.testing.assert_allclose(kept["milk box"].position, objs["milk box"].position, atol=1e-6)
     assert proc.running()
 
 

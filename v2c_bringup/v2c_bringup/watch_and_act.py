@@ -6,7 +6,8 @@ of a 2–4-step task, translates every clip with the translator model (the node'
 in an executor scene holding the task's objects: once with the true commands (execution given the
 true command) and once with the predicted ones (end to end; the same run when every prediction is
 exact). Before each command the executor sees the scene only through its head camera (rendered,
-then the vision core's ``detect_objects``); each command starts where the last ended. The
+then the vision core's ``detect_objects`` and, as in the vision node, :class:`v2c_vision.memory.ObjectMemory`
+for what the arm hides); each command starts where the last ended. The
 simulator judges every step:
 
 * reach: the hand within 3 cm of a grasp frame of the object;
@@ -163,6 +164,7 @@ def execute(
     from v2c_sim.plant import PlantConfig
     from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y, SceneConfig, build_scene
     from v2c_vision.core import detect_in_frame
+    from v2c_vision.memory import ObjectMemory
 
     required, side = executor_objects(tuple(truth))
     config = SceneConfig(
@@ -180,8 +182,10 @@ def execute(
         robot = KinematicModel(default_spec())
         ex = Executor(robot, SimPlant(plant, robot))
         camera = Camera(scene.world)
+        memory = ObjectMemory()  # as the vision node: what the arm hides after a step is not forgotten
         for text, true_text in zip(commands, truth, strict=True):
-            ex.set_objects(detect_in_frame(camera.render(plant.frame_pose(H.HEAD_CAMERA))))
+            frame = camera.render(plant.frame_pose(H.HEAD_CAMERA))
+            ex.set_objects(memory.update_from_frame(detect_in_frame(frame), frame))
             n_before = len(ex.history)
             ex.submit(text)
             t_end = scene.world.time + max_time

@@ -10,7 +10,9 @@ Subscribes (sensor-data QoS unless noted):
   uses the newest table whose ``stamp`` is not after the frame's.
 
 Publishes ``/v2c/objects`` (visualization_msgs/MarkerArray, reliable; see :mod:`v2c_vision.markers`)
-for every processed frame, and ``/v2c/vision/status`` (diagnostic_msgs/DiagnosticArray) once per
+for every processed frame: the objects it shows and, with ``remember_hidden`` (default on), those
+seen before that it hides (:mod:`v2c_vision.memory`: visibility 0, pixel count 0; forgotten when
+the label table's objects change), and ``/v2c/vision/status`` (diagnostic_msgs/DiagnosticArray) once per
 ``status_period``. Bad frames (unsupported encodings, sizes that disagree, bad pose) are logged,
 counted and skipped.
 """
@@ -38,6 +40,7 @@ from v2c_common.node_runner import StartupError, run_node
 from v2c_common.status import OK, WARN, make_status
 from v2c_vision.core import LabelTable, LabelTableError, VisionConfig, VisionInputError, detect_objects
 from v2c_vision.markers import MAX_PARTS, objects_to_markers, quaternion_to_rotation
+from v2c_vision.memory import MemoryConfig, ObjectMemory
 from v2c_vision.sync import ExactSync, Stamp
 
 STREAMS = ("rgb", "depth", "instance", "affordance", "pose")
@@ -134,10 +137,19 @@ class VisionNode(Node):
             "seconds between status messages",
             FloatingPointRange(from_value=0.05, to_value=60.0, step=0.0),
         )
+        remember = param("remember_hidden", True, "also publish objects seen before that the frame hides")
+        margin = param(
+            "memory_margin",
+            MemoryConfig.margin,
+            "a surface this much nearer than a remembered object's point hides it (m)",
+            FloatingPointRange(from_value=0.001, to_value=1.0, step=0.0),
+        )
         try:
             self.config = VisionConfig(min_pixels=min_pixels, min_part_pixels=min_part, max_parts_per_object=MAX_PARTS)
+            self.memory = ObjectMemory(MemoryConfig(margin=margin)) if remember else None
         except (TypeError, ValueError) as e:
             raise StartupError(f"bad vision parameters: {e}") from None
+        self._memory_instances: dict[int, str] = {}
         self.sync = ExactSync(STREAMS, queue)
         self.K: np.ndarray | None = None
         self.tables: list[LabelTable] = []
@@ -147,6 +159,7 @@ class VisionNode(Node):
                 "frames",
                 "processed",
                 "objects",
+                "remembered",
                 "bad_frames",
                 "skipped_rate",
                 "no_camera_info",
@@ -235,6 +248,13 @@ class VisionNode(Node):
         except (FrameError, VisionInputError) as e:
             self._bad("bad_frames", f"frame {stamp} dropped: {e}")
             return
+        if self.memory is not None:
+            if dict(table.instances) != self._memory_instances:  # another scene: its ids mean other objects
+                self.memory.clear()
+                self._memory_instances = dict(table.instances)
+            n_seen = len(objects)
+            objects = self.memory.update(objects, depth, self.K, T)
+            self.counts["remembered"] = len(objects) - n_seen
         self.objects_pub.publish(objects_to_markers(objects, self.frame_id, msgs["depth"].header.stamp))
         self.last_publish = now
         self.last_ms = (time.monotonic() - now) * 1000.0
