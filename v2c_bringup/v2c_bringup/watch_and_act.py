@@ -263,8 +263,15 @@ def contact_sheet(path: Path, tiles: list[tuple[np.ndarray, np.ndarray, np.ndarr
     cv2.imwrite(str(path), cv2.cvtColor(grid, cv2.COLOR_RGB2BGR))
 
 
-def _write(args: argparse.Namespace, model_dir: Path, episodes: list[Episode], planned: int) -> None:
-    """Write ``--markdown`` and ``--json`` for the episodes done so far (of ``planned``)."""
+def _write(
+    args: argparse.Namespace,
+    model_dir: Path,
+    episodes: list[Episode],
+    planned: int,
+    tiles: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]],
+) -> None:
+    """Write ``--markdown``, ``--json`` and ``--sheet`` (the failures' ``tiles``) for the episodes
+    done so far (of ``planned``)."""
     seeds = f"seeds {SEED_OFFSET + args.seed}..{SEED_OFFSET + args.seed + planned - 1}"
     done = "" if len(episodes) == planned else f" ({len(episodes)} of {planned} episodes done)"
     if args.markdown:
@@ -273,6 +280,8 @@ def _write(args: argparse.Namespace, model_dir: Path, episodes: list[Episode], p
     if args.json:
         doc = {"model": str(model_dir), "planned": planned, "episodes": [asdict(e) for e in episodes]}
         args.json.write_text(json.dumps(doc, indent=2) + "\n")
+    if args.sheet and tiles:
+        contact_sheet(args.sheet, tiles)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -343,10 +352,9 @@ def main(argv: list[str] | None = None) -> int:
                 s.result for s in ep.given_true
             )
             tiles.append((frames[len(frames) // 2], third_true, third_e2e, why))
-        _write(args, model_dir, episodes, len(kinds))  # after every episode: a stopped run keeps what it did
+        _write(args, model_dir, episodes, len(kinds), tiles)  # after every episode: a stopped run keeps what it did
     print(summarise(episodes))
     if args.sheet and tiles:
-        contact_sheet(args.sheet, tiles)
         print(f"contact sheet of {len(tiles)} failure(s): {args.sheet}")
     return 0
 
