@@ -202,3 +202,10 @@ def test_a_tool_stands_in_the_holder_only_for_stirring_and_cutting() -> None:
     assert holder_tool(("lefthand take spoon", "lefthand stir bowl")) == "spoon"
     assert holder_tool(("righthand take knife", "righthand place knife")) is None  # no stir or cut
     assert holder_tool(TASKS["pour-milk"]) is None
+
+
+def test_a_task_of_both_hands_sets_each_object_on_its_hands_side() -> None:
+    from v2c_bringup.tasks import TASKS, object_sides
+
+    assert object_sides(TASKS["serve-milk"]) == {"milk box": "right", "bowl": "both", "apple": "left"}
+    assert object_sides(TASKS["pour-milk"]) == {}  # one hand: executor_objects gives its side

@@ -39,6 +39,8 @@ def test_refuses_bad_commands_without_moving_and_streams_the_camera(start_node, 
         "-p",
         "objects:=knife,apple",
         "-p",
+        "objects_sides:=right,both",
+        "-p",
         "tool_holder:=knife",
         env_extra={"FASTRTPS_DEFAULT_PROFILES_FILE": str(PROFILE)},
     )

@@ -276,6 +276,32 @@ def test_a_task_layout_puts_its_objects_on_the_hands_side_with_room_around_them(
         SceneConfig(required_gap=-0.1)
 
 
+def test_a_two_handed_task_layout_puts_each_object_on_its_hands_side():
+    """required_y_of: a task whose hands each work on their own objects (the right pours from the
+    milk box, the left puts the apple in the bowl both use) gets each object in its own strip."""
+    from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y
+
+    sides = {"milk box": "right", "apple": "left", "bowl": "both"}
+    config = SceneConfig(
+        num_objects=5,
+        required=tuple(sides),
+        required_y_of=tuple((n, HAND_SIDE_Y[s]) for n, s in sides.items()),
+        required_gap=HAND_ROOM,
+        with_robot=False,
+        settle_time=0.0,
+    )
+    for seed in range(4):
+        with build_scene(seed, config) as scene:
+            for name, side in sides.items():
+                lo, hi = HAND_SIDE_Y[side]
+                y = scene.world.body_pose(scene.objects[name].body)[1, 3]
+                assert lo <= y <= hi, (seed, name, y)
+    with pytest.raises(ValueError):
+        SceneConfig(required=("cup",), required_y_of=(("bowl", (-0.1, 0.1)),))  # not required
+    with pytest.raises(ValueError):
+        SceneConfig(required=("cup",), required_y_of=(("cup", (0.1, -0.1)),))
+
+
 def test_world_sheet_command_writes_pngs(tmp_path):
     out, small = tmp_path / "sheet.png", tmp_path / "small.png"
     assert sheet_main(["--seed", "3", "--out", str(out), "--small", str(small), "--small-width", "640"]) == 0

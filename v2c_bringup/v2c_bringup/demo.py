@@ -273,7 +273,7 @@ def run_loop(
     composed: bool = False,
 ) -> tuple[LoopRecord, str]:
     """Run the nodes on ``demo`` (the executor node's scene ``executor_params``: seed, num_objects,
-    objects, objects_side, tool_holder; node logs in ``logs``): returns what
+    objects, objects_side, objects_sides, tool_holder; node logs in ``logs``): returns what
     was observed and "", or the record so far and why the loop did not complete."""
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Image
@@ -453,6 +453,7 @@ def main(argv: list[str] | None = None) -> int:
         executor_objects,
         holder_tool,
         model_corpus_config,
+        object_sides,
         render_demonstration,
         task_commands,
     )
@@ -492,7 +493,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  NOTE: the demonstrator could not show {c!r}; the generator replaced it")
     robot_seed = args.seed
     scene_objects, side = executor_objects(demo.commands)
-    where = f" on the {side} hand's side" if side else ""
+    sides = object_sides(demo.commands)
+    where = f" on the {side} hand's side" if side else "".join(f", the {n} on the {s} side" for n, s in sides.items())
     print(
         f"  executor scene seed {robot_seed}: {EXECUTOR_OBJECTS} objects, {', '.join(scene_objects)} among them{where}"
     )
@@ -502,6 +504,7 @@ def main(argv: list[str] | None = None) -> int:
         model_dir,
         {"seed": robot_seed, "num_objects": EXECUTOR_OBJECTS, "objects": ",".join(scene_objects)}
         | ({"objects_side": side} if side else {})
+        | ({"objects_sides": ",".join(sides[n] for n in scene_objects)} if sides else {})
         | ({"tool_holder": tool} if (tool := holder_tool(demo.commands)) else {}),
         domain,
         out,

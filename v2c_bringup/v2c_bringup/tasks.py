@@ -5,7 +5,8 @@ and mappable by the executor (:func:`v2c_executor.lexicon.map_command`), so the 
 human's rendering and the robot's primitives. :func:`render_demonstration` renders a task with the
 SIM-V2C generator into an IIT-V2C-layout folder (``test.txt`` + ``videos/``) that the video
 publisher reads as a clip list; :func:`executor_objects` says what the executor's scene must hold
-and on which side of the table, :func:`holder_tool` which tool stands in a utensil holder.
+and on which side of the table (:func:`object_sides` per object, when the hands mix),
+:func:`holder_tool` which tool stands in a utensil holder.
 """
 
 from __future__ import annotations
@@ -137,6 +138,24 @@ def executor_objects(commands: tuple[str, ...]) -> tuple[tuple[str, ...], str]:
         (only,) = sides
         side = only[0] if len(only) == 1 else "both"
     return required, side
+
+
+def object_sides(commands: tuple[str, ...]) -> dict[str, str]:
+    """For a task whose commands use different hands (:func:`executor_objects` gives no side):
+    each required object's table strip (``v2c_sim.scene.HAND_SIDE_Y`` key), that of the hand
+    whose commands name it, ``both`` when both hands' do; {} when one hand does every command."""
+    from v2c_common.language import parse
+    from v2c_executor.lexicon import map_command
+
+    if executor_objects(commands)[1]:
+        return {}
+    hands: dict[str, set[str]] = {}
+    for text in commands:
+        plan = map_command(parse(text))
+        for names in (plan.objects, plan.targets):
+            if names:
+                hands.setdefault(names[0], set()).update(plan.sides)
+    return {name: next(iter(h)) if len(h) == 1 else "both" for name, h in hands.items()}
 
 
 def holder_tool(commands: tuple[str, ...]) -> str | None:

@@ -41,6 +41,7 @@ from v2c_bringup.tasks import (
     executor_objects,
     holder_tool,
     model_corpus_config,
+    object_sides,
     render_demonstration,
 )
 
@@ -171,6 +172,7 @@ def execute(
         num_objects=len(required) + 2,
         required=required,
         required_y=HAND_SIDE_Y.get(side),
+        required_y_of=tuple((n, HAND_SIDE_Y[s]) for n, s in object_sides(tuple(truth)).items()),
         required_gap=HAND_ROOM,
         num_distractors=1,
         tool_holder=holder_tool(tuple(truth)),

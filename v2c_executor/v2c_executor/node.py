@@ -3,7 +3,8 @@
 
 Owns a v2c_sim scene (table, ``num_objects`` objects, robot; ``seed``). ``objects``: catalog names,
 comma-separated, the scene must hold; when ``objects_side`` (``right``, ``left`` or ``both``) is
-given they stand on that hand's side of the table, with ``objects_gap`` m of room around each;
+given they stand on that hand's side of the table, with ``objects_gap`` m of room around each
+(``objects_sides``, comma-separated, one per object, gives each its own side instead);
 ``tool_holder`` names one of them, a tool (spoon or knife) that stands head down in the utensil
 holder, as the stir and cut primitives take it ("": every tool lies on the table). It
 drives its robot through the executor core at ``control_rate`` Hz of simulated time, ``loop_period`` s of simulated time per timer tick
@@ -64,6 +65,7 @@ class ExecutorNode(Node):
             "num_objects": self.declare_parameter("num_objects", 5).value,
             "objects": self.declare_parameter("objects", "").value,
             "objects_side": self.declare_parameter("objects_side", "").value,
+            "objects_sides": self.declare_parameter("objects_sides", "").value,
             "objects_gap": self.declare_parameter("objects_gap", HAND_ROOM).value,
             "tool_holder": self.declare_parameter("tool_holder", "").value,
             "control_rate": self.declare_parameter("control_rate", 500.0).value,
@@ -90,12 +92,19 @@ class ExecutorNode(Node):
             plant = PlantConfig(omega_dt=p["servo_omega_dt"])
             required = tuple(n.strip() for n in str(p["objects"]).split(",") if n.strip())
             side = str(p["objects_side"])
-            if side and side not in HAND_SIDE_Y:
-                raise ValueError(f"objects_side must be empty or one of {', '.join(HAND_SIDE_Y)}, got {side!r}")
+            sides = (
+                [x.strip() for x in str(p["objects_sides"]).split(",")] if p["objects_sides"] else [""] * len(required)
+            )
+            if len(sides) != len(required):
+                raise ValueError(f"objects_sides must give one side per object of {required}, got {sides}")
+            for given in (side, *sides):
+                if given and given not in HAND_SIDE_Y:
+                    raise ValueError(f"a side must be empty or one of {', '.join(HAND_SIDE_Y)}, got {given!r}")
             scene_config = SceneConfig(
                 num_objects=max(int(p["num_objects"]), len(required)),
                 required=required,
                 required_y=HAND_SIDE_Y.get(side),
+                required_y_of=tuple((n, HAND_SIDE_Y[x]) for n, x in zip(required, sides, strict=True) if x),
                 required_gap=float(p["objects_gap"]),
                 tool_holder=str(p["tool_holder"]) or None,
                 plant=plant,

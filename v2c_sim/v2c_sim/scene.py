@@ -78,6 +78,9 @@ class SceneConfig:
         reach_y: y range of object centres (m, world).
         required_y: y range (m, world) of the ``required`` objects' centres (None: ``reach_y``);
             e.g. :data:`HAND_SIDE_Y` of the hand a task uses, as a person sets a table for it.
+        required_y_of: (name, y range) pairs that give single ``required`` objects their own
+            range instead (a task whose hands each work on their own objects); others keep
+            ``required_y``.
         gap: minimum clearance between object footprints (m).
         required_gap: minimum clearance between a required object's footprint and any other (m;
             at most ``gap`` has no effect): room for a hand to reach it.
@@ -105,6 +108,7 @@ class SceneConfig:
     reach_x: tuple[float, float] = (0.42, 0.68)
     reach_y: tuple[float, float] = (-0.45, 0.45)
     required_y: tuple[float, float] | None = None
+    required_y_of: tuple[tuple[str, tuple[float, float]], ...] = ()
     gap: float = 0.02
     required_gap: float = 0.0
     random_colors: bool = True
@@ -136,9 +140,12 @@ class SceneConfig:
         table_far = self.table_distance + TABLE_SIZE[1]
         if not (self.table_distance < self.reach_x[0] < self.reach_x[1] < table_far):
             raise ValueError("reach_x must lie on the table")
-        for name, (y0, y1) in (("reach_y", self.reach_y), ("required_y", self.required_y or self.reach_y)):
+        ranges = (("reach_y", self.reach_y), ("required_y", self.required_y or self.reach_y), *self.required_y_of)
+        for name, (y0, y1) in ranges:
             if not (-TABLE_SIZE[0] / 2 < y0 < y1 < TABLE_SIZE[0] / 2):
                 raise ValueError(f"{name} must be an increasing range on the table, got {(y0, y1)}")
+        if any(name not in self.required for name, _ in self.required_y_of):
+            raise ValueError("required_y_of must name required objects")
 
 
 @dataclass(frozen=True)
@@ -319,7 +326,7 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
     if len(names) < config.num_objects:
         raise RuntimeError(f"only {len(names)} objects fit the candidates and max_large={config.max_large}")
     # place the biggest footprints first; with a task layout, the task's (required) objects first
-    task_first = config.required_y is not None or config.required_gap > config.gap
+    task_first = config.required_y is not None or bool(config.required_y_of) or config.required_gap > config.gap
     names.sort(key=lambda n: (task_first and n not in config.required, -_area(_layout_spec(config, n))))
     placed: list[tuple[np.ndarray, bool]] = []
     spawned: list[tuple[str, int, float, tuple[float, float]]] = []
@@ -334,7 +341,8 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
             continue
     if len(laid_out) < len(task):
         raise RuntimeError(
-            f"cannot lay out {task} in required_y={config.required_y} with {config.required_gap} m of room"
+            f"cannot lay out {task} in required_y={config.required_y}, required_y_of={config.required_y_of} "
+            f"with {config.required_gap} m of room"
         )
     spare = [n for n in pool if n not in names and not is_large(CATALOG[n])] if task_first else []
     for name in names:
@@ -462,10 +470,12 @@ def _place(
     required: bool = False,
 ) -> tuple[float, float, float]:
     """Draw a free pose (x, y, yaw) of an object frame in the reach rectangle (``reach_x`` ×
-    ``reach_y``, or ``required_y`` for a ``required`` object) whose footprint (``length`` ×
+    ``reach_y``, or ``required_y_of`` / ``required_y`` for a ``required`` object) whose footprint (``length`` ×
     ``width`` centred at ``offset`` in the object frame) lies on the table clear of the footprints
     placed so far (by ``gap``, or ``required_gap`` where either is required); record the footprint."""
-    y_range = config.required_y if required and config.required_y else config.reach_y
+    y_range = (
+        (dict(config.required_y_of).get(name) or config.required_y or config.reach_y) if required else config.reach_y
+    )
     table_x0 = config.table_distance
     table_x1 = config.table_distance + TABLE_SIZE[1]
     margin = 0.01
