@@ -24,6 +24,7 @@ from v2c_executor.lexicon import CommandPlan, Refusal, map_command
 from v2c_executor.primitives import (
     DONE,
     FAILED,
+    PINCH_POINT,
     PRIMITIVES,
     Primitive,
     PrimitiveConfig,
@@ -450,8 +451,10 @@ class KinematicPlant:
     """A plant without physics: the configuration is exactly what the controller commands (base
     included), for planning previews and the pure tests.
 
-    Grasp sensing: a hand closed past half-synergy feels an object when the grasp frame origin is
-    within ``grasp_radius`` (m) of the box of one of ``objects`` (the scene as the test knows it).
+    Grasp sensing: a hand closed past half-synergy feels an object when the grasp frame origin
+    (where a power grasp holds it against the palm) or the pinch point (``PINCH_POINT``, where the
+    thumb's and fingers' tips meet on a handle or a rim) is within ``grasp_radius`` (m) of the box
+    of one of ``objects`` (the scene as the test knows it).
     """
 
     def __init__(self, robot: KinematicModel, objects: list[DetectedObject] | None = None, grasp_radius: float = 0.03):
@@ -476,9 +479,10 @@ class KinematicPlant:
         if self.synergy.get(side, 0.0) < 0.5:
             return False
         self.robot.update(self.q)
-        hand = self.robot.placement(self.robot.spec.grasp_frames[side]).translation
+        hand = self.robot.placement(self.robot.spec.grasp_frames[side])
         for o in self.objects:
-            local = np.asarray(o.rotation).T @ (hand - np.asarray(o.position))
-            if np.linalg.norm(np.maximum(np.abs(local) - np.asarray(o.extent) / 2, 0.0)) < self.grasp_radius:
-                return True
+            for point in (hand.translation, hand.act(PINCH_POINT)):
+                local = np.asarray(o.rotation).T @ (point - np.asarray(o.position))
+                if np.linalg.norm(np.maximum(np.abs(local) - np.asarray(o.extent) / 2, 0.0)) < self.grasp_radius:
+                    return True
         return False

@@ -46,8 +46,9 @@ class PrimitiveConfig:
         place_settle: time a placed object is held on its support before the hand opens, so the
             servos' lag closes and it stands there (s).
         grasp_synergy: synergy of a closed grasp (0 open .. 1 closed).
-        pinch_synergy: synergy a pinch (:func:`pinch_grasp`) closes to: fully, the thumb and
-            fingers stop on the handle where they meet (about 0.9 without one).
+        pinch_synergy: synergy a pinch (:func:`pinch_grasp`, and both hands' rim pinch,
+            :func:`bimanual_grasps`) closes to: fully, the thumb and fingers stop on the handle
+            (the rim) where they meet (about 0.9 without one).
         pour_angle: tilt of a held container when pouring (rad).
         pour_tilt_time: time to tilt it, and to tilt it back (s); tilted faster, it flung the
             contents out.
@@ -639,19 +640,70 @@ def best_grasp(
     return max(clear, key=lambda sg: sg[0])[2]
 
 
+RIM_TILT = np.radians(20.0)
+"""How far (rad) a rim pinch (:func:`bimanual_grasps`) tips the fingers down from horizontal: the
+thumb's swing out of the palm, which dips 4 cm below the pinch point with the palm flat, then
+stays above the table beside a 2 cm plate (closing tried on a tray's, a plate's and a bowl's rim
+at 0°–50°: 20°–35° pinched each rim without touching the table or the tray's bottom)."""
+RIM_INSET = 0.006
+"""How far (m) inside the object's outer edge a rim pinch takes the rim's middle: its walls are
+8–15 mm thick (the pinch held with the point 5 mm either way)."""
+RIM_DEPTH = 0.006
+"""How far (m) below the object's top a rim pinch holds its rim (5–10 mm held; a plate's rim is
+10 mm high)."""
+RIM_CORNER = 0.055
+"""Least distance (m) along a box's rim from a rim pinch to the rim's outer end: the outer
+fingers' edges stand 3.4 cm either way of the pinch along the rim, and the 1 cm thick rim across
+the corner stays 1.2 cm beyond them."""
+RIM_BACK = np.radians(40.0)
+"""How far (rad) round the rim of a round object (a bowl, a plate), from its left and right sides
+towards the robot, the two hands pinch it: 5–7 cm nearer the body than its sides, the forearms
+behind the hands."""
+ROUND_RATIO = 0.9
+"""A low object whose horizontal extents are this close (smaller / larger) is round (a plate is
+seen as a box)."""
+
+
 def bimanual_grasps(obj: DetectedObject) -> dict[str, pin.SE3]:
-    """Grasp frame poses (world) for both hands holding an object from its left and right sides:
-    palms on the faces across the object axis closest to world y, fingers pointing forward."""
-    rot = np.asarray(obj.rotation, float)
-    k = int(np.argmax(np.abs(rot[1, :2])))  # the horizontal object axis closest to world y
-    lateral = rot[:, k] * np.sign(rot[1, k])
-    half = float(obj.extent[k]) / 2
+    """Grasp frame poses (world) for both hands holding a rimmed object (a tray, a plate, a bowl)
+    by its rims on its left and right sides, as near the robot (least world x) as they go: the
+    centre of mass may not leave the soles' support, and two arms reaching 0.61 m forward low
+    over the table brought it there (a plate at 0.65 m, seed 4008). A round object is pinched
+    :data:`RIM_BACK` round from its left and right sides towards the robot; a box on the rims
+    across its horizontal axis closest to world y, each pinch at its rim's end nearest the robot,
+    :data:`RIM_CORNER` short of it.
+
+    Each hand pinches its rim from above: the rim runs along the flexion axis y, the fingers
+    point inward over it (towards the object's centre), tipped down :data:`RIM_TILT`, the thumb
+    stays outside, and :data:`PINCH_POINT`, where the thumb's and fingers' tips meet, sits on the
+    rim's middle, :data:`RIM_INSET` inside the object's edge and :data:`RIM_DEPTH` below its top.
+    (From the side, a palm centred on a 2–4 cm high tray's or plate's rim, clamped clear of the
+    table, rose above it, and fingers closing along a straight rim touch it on one side only:
+    seed 4000's hands closed on nothing.)
+    """
+    rot, extent = np.asarray(obj.rotation, float), np.asarray(obj.extent, float)
     centre = np.asarray(obj.position, float)
-    forward = np.cross(lateral, [0.0, 0.0, 1.0])
+    wide = sorted(float(extent[j]) for j in range(2))
+    round_ = obj.shape in ("cylinder", "sphere") or wide[0] >= ROUND_RATIO * wide[1]
+    k = int(np.argmax(np.abs(rot[1, :2])))  # the horizontal object axis closest to world y
+    lateral = _horizontal(rot[:, k] * np.sign(rot[1, k]))
+    along = np.cross([0.0, 0.0, 1.0], lateral)
+    run = max(float(extent[1 - k]) / 2 - RIM_CORNER, 0.0)
+    up = np.array([0.0, 0.0, 1.0])
+    c, s = np.cos(RIM_TILT), np.sin(RIM_TILT)
     out = {}
     for side, sign in (("left", 1.0), ("right", -1.0)):
-        z = -sign * lateral  # palm faces the object
-        out[side] = pin.SE3(np.column_stack([forward, np.cross(z, forward), z]), centre + sign * half * lateral)
+        if round_:
+            outward = np.array([-np.sin(RIM_BACK), sign * np.cos(RIM_BACK), 0.0])
+            rim = centre + (0.25 * sum(wide) - RIM_INSET) * outward
+        else:
+            outward = sign * lateral
+            rim = centre + (float(extent[k]) / 2 - RIM_INSET) * outward - run * np.sign(along[0]) * along
+        x = -c * outward - s * up  # fingers inward over the rim, tipped down
+        z = s * outward - c * up  # palm facing down, a little outward
+        rot_hand = np.column_stack([x, np.cross(z, x), z])
+        point = np.array([rim[0], rim[1], float(top(obj)[2]) - RIM_DEPTH])
+        out[side] = pin.SE3(rot_hand, point - rot_hand @ PINCH_POINT)
     return out
 
 
@@ -741,11 +793,20 @@ class Primitive:
         if name and name in view.objects:
             targets.gaze = np.asarray(view.objects[name].position, float)
 
+    def _holds(self, view: WorldView) -> dict[str, Held]:
+        """side → each acting hand's hold on the object (both hands' for a two-handed primitive:
+        each has its own pose of the object in its grasp frame)."""
+        holds = {}
+        for side in self.sides:
+            held = view.held.get(side)
+            if held is None or held.name != self.obj:
+                raise PrimitiveFailed(f"the {side} hand does not hold the {self.obj}")
+            holds[side] = held
+        return holds
+
     def _held(self, view: WorldView) -> Held:
-        held = view.held.get(self.sides[0])
-        if held is None or held.name != self.obj:
-            raise PrimitiveFailed(f"the {self.sides[0]} hand does not hold the {self.obj}")
-        return held
+        """The first acting hand's hold on the object."""
+        return self._holds(view)[self.sides[0]]
 
 
 class Reach(Primitive):
@@ -811,16 +872,17 @@ class Reach(Primitive):
 
 
 class Take(Reach):
-    """Reach, close the hand(s) (the grasp must be felt; a standing tool's handle is pinched),
-    lift the object. A tool taken out of its holder keeps its tip (:func:`tool_tip`) in the hand's
-    frame."""
+    """Reach, close the hand(s) (the grasp must be felt; a standing tool's handle is pinched, as
+    both hands pinch an object's rims), lift the object. A tool taken out of its holder keeps its
+    tip (:func:`tool_tip`) in the hand's frame."""
 
     name = "take"
 
     def plan(self, view: WorldView) -> list[Phase]:
         c = self.config
         lift = np.array([0.0, 0.0, c.lift])
-        synergy = c.pinch_synergy if pinched(_seen(view, self.obj)) else c.grasp_synergy
+        pinch = pinched(_seen(view, self.obj)) or len(self.sides) == 2  # a tool's handle, or rims
+        synergy = c.pinch_synergy if pinch else c.grasp_synergy
         return [
             Hand("open", {s: 0.0 for s in self.sides}, c.hand_time),
             *super().plan(view),
@@ -882,10 +944,12 @@ class Carry(Primitive):
 
     def plan(self, view: WorldView) -> list[Phase]:
         dest = self.destination(view)
-        held = self._held(view)
+        holds = self._holds(view)
         return [
             Move(
-                "carry", lambda v: {s: _hand_for_object_at(held, v.hand_pose[s], dest) for s in self.sides}, self.config
+                "carry",
+                lambda v: {s: _hand_for_object_at(h, v.hand_pose[s], dest) for s, h in holds.items()},
+                self.config,
             )
         ]
 
@@ -943,18 +1007,20 @@ class Place(Carry):
 
     def plan(self, view: WorldView) -> list[Phase]:
         c = self.config
-        held = self._held(view)
+        holds = self._holds(view)  # each hand puts the object where its own hold says it is
         half = _half_height(view, self.obj)
         if self.target is None:
-            rest = held.taken_at + np.array([0.0, 0.0, 0.005])
+            rest = holds[self.sides[0]].taken_at + np.array([0.0, 0.0, 0.005])
         else:
             rest = top(_seen(view, self.target)) + np.array([0.0, 0.0, half + 0.005])
         above = rest + np.array([0.0, 0.0, c.lift])
-        go = {s: (lambda v, s=s, p=above: _hand_for_object_at(held, v.hand_pose[s], p)) for s in self.sides}
-        down = {s: (lambda v, s=s, p=rest: _hand_for_object_at(held, v.hand_pose[s], p)) for s in self.sides}
+
+        def at(point: np.ndarray) -> Goal:
+            return lambda v: {s: _hand_for_object_at(h, v.hand_pose[s], point) for s, h in holds.items()}
+
         return [
-            Move("over", lambda v: {s: f(v) for s, f in go.items()}, c, via=True),
-            Move("lower", lambda v: {s: f(v) for s, f in down.items()}, c),
+            Move("over", at(above), c, via=True),
+            Move("lower", at(rest), c),
             Wait("settle", c.place_settle),
             *Release(self.sides, self.obj, None, c).plan(view),
         ]
