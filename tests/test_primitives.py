@@ -336,6 +336,25 @@ def test_a_move_free_about_an_axis_holds_the_point_and_the_axis_and_leaves_the_t
     assert "left" not in targets.free_axis  # a move with a full pose target takes the turn back
 
 
+def test_a_guarded_move_that_runs_into_something_fails_naming_it() -> None:
+    from v2c_executor.primitives import Move, PrimitiveFailed, Targets, WorldView
+
+    now = pin.SE3(np.eye(3), np.array([0.5, -0.3, 1.1]))
+    end = pin.SE3(np.eye(3), np.array([0.6, -0.1, 1.0]))
+    view = WorldView(0.0, {"right": now}, {"right": now}, {})
+    targets = Targets(hands={"right": now})
+    move = Move("pre-grasp", lambda v: {"right": end}, FAST, guard=True)
+    move.begin(view, targets)
+    view.hand_force = {"right": FAST.collision_force - 1.0}
+    assert not move.update(view, targets)  # below the limit: on its way
+    view.hand_force, view.hand_hit = {"right": FAST.collision_force + 100.0}, {"right": "bowl"}
+    with pytest.raises(PrimitiveFailed, match=r"the right hand ran into the bowl \(\d+ N\) on its pre-grasp move"):
+        move.update(view, targets)
+    view.hand_hit = {}  # a body without a name
+    with pytest.raises(PrimitiveFailed, match="ran into something"):
+        move.update(view, targets)
+
+
 def test_a_side_grasp_closes_higher_to_pass_over_a_low_neighbour_but_not_over_a_tall_one() -> None:
     """Pour seed 4009: the palm, just inside a butter box's footprint, came down on its top. The
     grasp now closes just high enough for the hand to pass over a low neighbour; a tall one

@@ -10,6 +10,9 @@ import pybullet as pb
 import pytest
 
 from robot_description.catalog import CATALOG
+from v2c_executor.robots import default_spec
+from v2c_executor.sim_plant import SimPlant
+from v2c_executor.wbc.model import KinematicModel
 from v2c_sim.grasp import Grasps, hand_links, spawn_particles
 from v2c_sim.plant import RobotPlant
 from v2c_sim.world import World, WorldConfig, yaw_pose
@@ -88,6 +91,10 @@ def test_closed_hand_attaches_and_the_object_follows_the_lifted_hand(touching: S
     assert s.grasps.opposing_contact("right", s.obj)
     assert s.grasps.touching("right") == [s.obj]
     assert s.grasps.external_force("right") > 1.0  # pressing on an object it does not hold
+    assert set(s.grasps.external_contacts("right")) == {s.obj}  # and what it presses on
+    s.world.label(s.obj, "cup")
+    force, name = SimPlant(s.plant, KinematicModel(default_spec())).hand_contact("right")
+    assert name == "cup" and force == pytest.approx(s.grasps.external_force("right"))
     assert Grasps(s.plant, light_mass=50.0).external_force("right") == 0.0  # lighter than light_mass: ignored
     assert s.grasps.attach("right", s.obj) == (True, "")
     assert s.grasps.held("right") == s.obj

@@ -338,8 +338,10 @@ class Executor:
         view.hand_pose = {s: self.robot.placement(f).copy() for s, f in self.robot.spec.grasp_frames.items()}
         view.synergy = dict(self.synergy)
         view.grasped = {s: self.plant.grasped(s) for s in self.robot.spec.grasp_frames}
-        force = getattr(self.plant, "hand_force", None)
-        view.hand_force = {s: force(s) for s in self.robot.spec.grasp_frames} if force else {}
+        contact = getattr(self.plant, "hand_contact", None)
+        touch = {s: contact(s) for s in self.robot.spec.grasp_frames} if contact else {}
+        view.hand_force = {s: f for s, (f, _) in touch.items()}
+        view.hand_hit = {s: name for s, (_, name) in touch.items() if name}
         prim = self.current[0]
         try:
             prim.step(view, self.targets)

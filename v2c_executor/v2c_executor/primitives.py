@@ -150,6 +150,8 @@ class WorldView:
         grasped: side → whether the hand senses an object between its fingers.
         hand_force: side → contact force on the hand from anything but what it holds (N; empty
             when the plant cannot sense it).
+        hand_hit: side → name of what presses hardest on the hand (absent when nothing does or
+            the plant cannot tell).
     """
 
     time: float
@@ -160,6 +162,7 @@ class WorldView:
     synergy: dict[str, float] = field(default_factory=dict)
     grasped: dict[str, bool] = field(default_factory=dict)
     hand_force: dict[str, float] = field(default_factory=dict)
+    hand_hit: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -277,8 +280,9 @@ class Move(Phase):
             hit = {s: f for s, f in view.hand_force.items() if s in self.ends and f > self.config.collision_force}
             if hit:
                 side, f = max(hit.items(), key=lambda kv: kv[1])
+                what = f"the {view.hand_hit[side]}" if side in view.hand_hit else "something"
                 raise PrimitiveFailed(
-                    f"collision: the {side} hand ran into something ({f:.0f} N) on its {self.label} move"
+                    f"collision: the {side} hand ran into {what} ({f:.0f} N) on its {self.label} move"
                 )
         s = min_jerk(t / self.duration)
         for side, end in self.ends.items():

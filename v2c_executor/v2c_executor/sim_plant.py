@@ -77,6 +77,13 @@ class SimPlant:
     def grasped(self, side: str) -> bool:
         return self.grasps.held(side) is not None
 
-    def hand_force(self, side: str) -> float:
-        """Contact force (N) on the hand from anything but the object it holds."""
-        return self.grasps.external_force(side)
+    def hand_contact(self, side: str) -> tuple[float, str]:
+        """Contact force (N) on the hand from anything but the object it holds, and the name of
+        the body pressing hardest (its label in the world, e.g. ``bowl`` or ``table``; ``""`` when
+        nothing touches it or the body has no label)."""
+        forces = self.grasps.external_contacts(side)
+        if not forces:
+            return 0.0, ""
+        body = max(forces, key=lambda b: forces[b])
+        name = next((lb.name for lb in self.plant.world.labelled if lb.body == body), "")
+        return sum(forces.values()), name

@@ -100,19 +100,23 @@ class Grasps:
                     bodies.add(cp[2])
         return sorted(bodies)
 
-    def external_force(self, side: str) -> float:
-        """Total normal force (N) on one hand (palm, phalanges, wrist) from bodies other than the
-        robot, the object the hand holds and bodies lighter than ``light_mass``: what the hand
-        bumps into."""
+    def external_contacts(self, side: str) -> dict[int, float]:
+        """Body → total normal force (N) it puts on one hand (palm, phalanges, wrist), for bodies
+        other than the robot, the object the hand holds and bodies lighter than ``light_mass``:
+        what the hand bumps into."""
         held = self.held(side)
-        total = 0.0
+        forces: dict[int, float] = {}
         for name in (*sum(hand_links(side), ()), f"{side}_wrist_link"):
             for cp in pb.getContactPoints(
                 self.plant.body, linkIndexA=self.plant.link_index(name), physicsClientId=self._client
             ):
                 if cp[2] not in (self.plant.body, held) and self._base_mass(cp[2]) >= self.light_mass:
-                    total += float(cp[9])
-        return total
+                    forces[cp[2]] = forces.get(cp[2], 0.0) + float(cp[9])
+        return forces
+
+    def external_force(self, side: str) -> float:
+        """Total normal force (N) on one hand from what it bumps into (:meth:`external_contacts`)."""
+        return sum(self.external_contacts(side).values())
 
     def _base_mass(self, body: int) -> float:
         """Mass (kg) of a body's base link (cached; bodies do not change mass)."""
