@@ -134,6 +134,31 @@ def test_loop_record_follows_the_executor() -> None:
     assert [s.result for s in rec.steps] == ["ok", "refused", "failed"] and rec.settled(3)
 
 
+def test_loop_record_takes_a_command_that_fails_as_it_starts() -> None:
+    """A cut with no knife in hand fails as it plans and never reports running (demo task
+    cut-orange: it was reported dropped); a heartbeat of an earlier result resolves nothing."""
+    from v2c_bringup.demo import LoopRecord
+
+    rec = LoopRecord()
+    for text in ("righthand take cup", "righthand cut fruit", "righthand take cup"):
+        rec.on_command(text)
+    rec.on_executor({"state": "running", "command": "righthand take cup", "result": "", "queued": "2"})
+    ok = {"state": "done", "command": "righthand take cup", "result": "ok", "queued": "2"}
+    rec.on_executor(ok)
+    rec.on_executor(ok)  # heartbeat: the second take is still pending
+    assert [s.result for s in rec.steps] == ["ok", "", ""]
+    failed = {
+        "state": "failed",
+        "command": "righthand cut fruit",
+        "result": "failed",
+        "reason": "no knife",
+        "queued": "1",
+    }
+    rec.on_executor(failed)
+    rec.on_executor(failed)
+    assert [s.result for s in rec.steps] == ["ok", "failed", ""] and rec.steps[1].reason == "no knife"
+
+
 def test_demo_help() -> None:
     out = subprocess.run([str(DEMO), "--help"], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0 and "--seed" in out.stdout and "--task" in out.stdout and "--composed" in out.stdout

@@ -111,9 +111,12 @@ class LoopRecord:
         """An executor status: the first pending step it concerns changes state.
 
         Running marks the earliest unstarted step with that text; ok/failed resolve the earliest
-        started one; refused resolves the earliest unstarted one (refusals come at submission or
-        when grounding fails at the start)."""
+        started one, or the earliest unstarted one when the status is new (a primitive that fails
+        as it plans, e.g. a cut with no knife in hand, never reports running; a repeat of the last
+        status is a heartbeat); refused resolves the earliest unstarted one (refusals come at
+        submission or when grounding fails at the start)."""
         now = time.monotonic()
+        repeat = v == self.last_executor[1]
         self.last_executor = (now, v)
         text, result = v.get("command", ""), v.get("result", "")
         pending = [s for s in self.steps if not s.result and s.matches(text)]
@@ -126,7 +129,7 @@ class LoopRecord:
                     self.running = self.steps.index(s)
                     break
         elif result in ("ok", "failed"):
-            started = [s for s in pending if s.started]
+            started = [s for s in pending if s.started] or ([] if repeat else pending[:1])
             if started:
                 started[0].result, started[0].reason, started[0].t_end = result, v.get("reason", ""), now
                 self.running = -1
