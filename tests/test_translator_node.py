@@ -276,13 +276,14 @@ def _publish(start_node, source: Path, *args: str):
 def test_flood_drops_are_counted_and_latency_and_memory_stay_bounded(
     start_node, probe, tmp_path, untrained_model
 ) -> None:
-    """100 fps of 640x480 frames into a translator with a 16-frame queue: frames are dropped and
-    counted, every clip is still reported within a bounded time, and memory does not grow."""
+    """300 fps of 640x480 frames into a translator with a 16-frame queue: frames are dropped and
+    counted, every clip is still reported within a bounded time, and memory does not grow. (A quiet
+    2-core machine kept up with 100 fps: nothing was dropped, and the test failed.)"""
     n_clips, per_clip = 6, 60
     ds = _dataset(tmp_path / "ds", n_clips, per_clip)
     tr = _start_translator(start_node, untrained_model, "queue_frames:=16")
     statuses = probe.collect(DiagnosticArray, topics.TRANSLATOR_STATUS, topics.RELIABLE_QOS)
-    pub = _publish(start_node, ds, "--rate", "100", "--max-rate", "100")
+    pub = _publish(start_node, ds, "--rate", "300", "--max-rate", "300")
     assert probe.spin_until(lambda: len(_reports(statuses)) >= 1, 120), (tr.output(), pub.output())
     rss0 = _rss_mb(tr.pid)  # the ros_exec hand-off execs Python: same pid
     assert probe.spin_until(lambda: len(_reports(statuses)) >= n_clips, 120), (
@@ -311,7 +312,7 @@ def test_flood_drops_are_counted_and_latency_and_memory_stay_bounded(
     # bounded by the buffers: 16 queued frames + 50 in the DDS history, 0.9 MB each, plus 40 MB slack
     assert rss1 - rss0 < (16 + 50) * 0.92 + 40, (rss0, rss1)
     print(
-        f"\nflood: {n_clips * per_clip} frames 640x480 at 100 fps, {int(last['total_received'])} received, "
+        f"\nflood: {n_clips * per_clip} frames 640x480 at 300 fps, {int(last['total_received'])} received, "
         f"{frames} translated, {dropped} dropped, {last['total_lost']} lost, latency max {max(latencies):.0f} ms, RSS {rss0:.0f} -> {rss1:.0f} MB"
     )
     assert tr.running()
