@@ -90,15 +90,15 @@ def test_closed_hand_attaches_and_the_object_follows_the_lifted_hand(touching: S
     assert all(abs(np.linalg.norm(c.normal) - 1.0) < 1e-6 for c in contacts)
     assert s.grasps.opposing_contact("right", s.obj)
     assert s.grasps.touching("right") == [s.obj]
-    assert s.grasps.external_force("right") > 1.0  # pressing on an object it does not hold
-    assert set(s.grasps.external_contacts("right")) == {s.obj}  # and what it presses on
+    pressing = s.grasps.external_contacts("right")
+    assert set(pressing) == {s.obj} and pressing[s.obj] > 1.0  # pressing on an object it does not hold
     s.world.label(s.obj, "cup")
     force, name = SimPlant(s.plant, KinematicModel(default_spec())).hand_contact("right")
-    assert name == "cup" and force == pytest.approx(s.grasps.external_force("right"))
-    assert Grasps(s.plant, light_mass=50.0).external_force("right") == 0.0  # lighter than light_mass: ignored
+    assert name == "cup" and force == pytest.approx(pressing[s.obj])
+    assert Grasps(s.plant, light_mass=50.0).external_contacts("right") == {}  # lighter than light_mass: ignored
     assert s.grasps.attach("right", s.obj) == (True, "")
     assert s.grasps.held("right") == s.obj
-    assert s.grasps.external_force("right") < 1.0  # the held object does not count
+    assert sum(s.grasps.external_contacts("right").values()) < 1.0  # the held object does not count
     ok, reason = s.grasps.attach("right", s.obj)
     assert not ok and "already holds" in reason
     # take the support away: the object stays in the hand

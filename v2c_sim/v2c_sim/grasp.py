@@ -61,7 +61,7 @@ class Grasps:
         plant: the robot whose hands grasp.
         opposed_cos: dot-product bound below which two contact normals are opposed.
         light_mass: bodies whose base is lighter than this (kg) are not obstacles to
-            :meth:`external_force`: the 2 g spheres of a pour, caught between the fingers and the
+            :meth:`external_contacts`: the 2 g spheres of a pour, caught between the fingers and the
             container, pressed on the hand with 170 N of solver force.
     """
 
@@ -113,10 +113,6 @@ class Grasps:
                 if cp[2] not in (self.plant.body, held) and self._base_mass(cp[2]) >= self.light_mass:
                     forces[cp[2]] = forces.get(cp[2], 0.0) + float(cp[9])
         return forces
-
-    def external_force(self, side: str) -> float:
-        """Total normal force (N) on one hand from what it bumps into (:meth:`external_contacts`)."""
-        return sum(self.external_contacts(side).values())
 
     def _base_mass(self, body: int) -> float:
         """Mass (kg) of a body's base link (cached; bodies do not change mass)."""
