@@ -304,6 +304,40 @@ def test_side_grasp_turns_away_from_a_neighbour_in_the_hands_way() -> None:
     assert np.linalg.norm(chosen.translation[:2] - orange.position[:2]) == pytest.approx(0.037, abs=1e-6)
 
 
+def test_footprints_follow_the_seen_outline_a_pans_handle_and_a_boards_faces() -> None:
+    """Watch-and-act seed 7,000,000: an egg 15 cm from a pan's rim, its handle pointing away, was
+    refused (every left hand approach swept through the circle round the pan's corners). The
+    footprint is the body's circle and the handle's box; a long box's is its rectangle."""
+    from v2c_executor.primitives import BOX_MARGIN, FOOTPRINT_MARGIN, best_grasp, footprint_distance
+
+    body = np.array([0.60, 0.32, TABLE_TOP + 0.03])
+    contain = PartFrame(
+        "contain", body + np.array([0.0, 0.0, 0.027]), np.eye(3), np.array([0.256, 0.256, 0.054]), 15000
+    )
+    handle = PartFrame("grasp", np.array([0.80, 0.32, TABLE_TOP + 0.05]), np.eye(3), np.array([0.2, 0.026, 0.02]), 1000)
+    pan = DetectedObject(
+        1, "pan", "cylinder", np.array([0.68, 0.32, TABLE_TOP + 0.03]), np.eye(3), np.array([0.46, 0.26, 0.06]),
+        1.0, 16000, (contain, handle),
+    )  # fmt: skip
+    beside = np.array([[0.60, 0.32 - 0.13 - 0.05], [0.80, 0.32 + 0.013 + 0.05], [0.60 - 0.13 - 0.05, 0.32]])
+    np.testing.assert_allclose(footprint_distance(beside, pan), 0.05 - FOOTPRINT_MARGIN, atol=1e-9)
+    # the old circle through the seen extents' corners put the near side's point 8 cm inside
+    assert float(np.linalg.norm(beside[0] - pan.position[:2])) < 0.5 * np.hypot(0.46, 0.26)
+    egg = _round("egg", (0.52, 0.06), 0.023, 0.046, [], 2)
+    g = best_grasp(egg, "left", {"egg": egg, "pan": pan}, TABLE_TOP + 0.05, -0.02)
+    assert np.linalg.norm(g.translation[:2] - egg.position[:2]) == pytest.approx(0.023, abs=1e-6)
+    # a cutting board, 34 x 21 cm, turned 30 degrees: 5 cm off its long face, and off its corner
+    yaw = pin.exp3(np.array([0.0, 0.0, np.radians(30.0)]))
+    board = DetectedObject(
+        3, "cutting board", "box", np.array([0.5, -0.3, TABLE_TOP + 0.01]), yaw, np.array([0.34, 0.21, 0.02]), 1.0, 9000
+    )
+    face = board.position[:2] + (0.105 + 0.05) * yaw[:2, 1]
+    corner = board.position[:2] + yaw[:2, :2] @ np.array([0.17 + 0.03, 0.105 + 0.04])
+    np.testing.assert_allclose(
+        footprint_distance(np.array([face, corner]), board), [0.05 - BOX_MARGIN, 0.05 - BOX_MARGIN]
+    )
+
+
 def test_a_move_free_about_an_axis_holds_the_point_and_the_axis_and_leaves_the_turn_to_the_controller() -> None:
     """Pour seed 4011: reaching across the body with the orientation the cup was taken with, the
     left arm came to its joint limits, flipped over at 3 rad/s turning back from the tilt and spun

@@ -543,12 +543,62 @@ def tool_tip(obj: DetectedObject, objects: Mapping[str, DetectedObject]) -> np.n
     return low + axis * (bottom - float(low[2])) / float(axis[2])
 
 
+FOOTPRINT_MARGIN = 0.015
+"""Margin (m) added all round a round object's seen outline (:func:`footprint_distance`) for the
+error of its fitted circle: as generous as the circle through a 7 cm object's corners that the
+grasp clearances (:attr:`PrimitiveConfig.min_clearance`) were first measured against, but no
+longer growing with the object (that circle put a pan's handle-side corners 13 cm out from its
+rim, and an egg 15 cm from the rim was refused: every approach swept through the pan, watch-and-act
+seed 7,000,000)."""
+BOX_MARGIN = 0.005
+"""Margin (m) added all round a box's shadow: its fitted faces are where the camera sees them
+(:mod:`v2c_vision.core`), and at its corners the old circle had none (a spoon pinched 19 cm from a
+milk box, beside its corner, was taken with it, and 1.5 cm more refused it)."""
+ROUND_BODY_RATIO = 1.15
+"""A round object without a ``contain`` region that is seen this much longer one way than the
+other has something sticking out of its body where no region says (its footprint is then the
+circle through the corners of its seen extents)."""
+
+
+def _box_distance(points: np.ndarray, centre: np.ndarray, rot: np.ndarray, extent: np.ndarray) -> np.ndarray:
+    """Signed horizontal distance (m; negative inside) from world points ``points`` (N, 2) to the
+    shadow of a box (``centre`` (3,), axes the columns of ``rot``, sizes ``extent`` along them) on
+    the table: the rectangle along the box's two most horizontal axes that holds its corners."""
+    up = int(np.argmax(np.abs(rot[2, :])))
+    axes = [_horizontal(rot[:, k])[:2] for k in range(3) if k != up]
+    half = np.array([0.5 * float(np.abs(rot[:2, :].T @ a) @ extent) for a in axes])
+    q = np.abs((points - np.asarray(centre, float)[:2]) @ np.array(axes).T) - half
+    return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+
 def footprint_distance(points: np.ndarray, obj: DetectedObject) -> np.ndarray:
-    """Horizontal distance (m; negative inside) from world points ``points`` (N, 2) to the circle
-    around an object's horizontal extents (its footprint, drawn generously: the corners of a box,
-    a cup's handle)."""
-    radius = 0.5 * float(np.hypot(obj.extent[0], obj.extent[1]))
-    return np.linalg.norm(points - np.asarray(obj.position, float)[:2], axis=1) - radius
+    """Horizontal distance (m; negative inside) from world points ``points`` (N, 2) to an object's
+    footprint: its seen outline on the table, :data:`BOX_MARGIN` (a box) or
+    :data:`FOOTPRINT_MARGIN` (a round object) wider all round.
+
+    The outline of a box is its shadow (:func:`_box_distance`). A cylinder (its axis the one
+    closest to world up, see :mod:`v2c_vision.core`) or a sphere is its body's circle, its smaller horizontal extent across (a
+    handle lengthens the other), centred on its ``contain`` region if it has one, with the box of
+    each other region (a pan's or a cup's handle, along the object's axes) added. A round object
+    seen :data:`ROUND_BODY_RATIO` longer one way with no ``contain`` region to centre its body on
+    (a bottle lying down, a jug whose handle is not seen as a region) is the circle through the
+    corners of its seen extents."""
+    points = np.asarray(points, float)
+    rot, extent = np.asarray(obj.rotation, float), np.asarray(obj.extent, float)
+    centre = np.asarray(obj.position, float)
+    if obj.shape not in ("cylinder", "sphere"):
+        return _box_distance(points, centre, rot, extent) - BOX_MARGIN
+    across = sorted(float(extent[k]) for k in range(2))
+    contain = obj.parts_of("contain")
+    if not contain and across[1] > ROUND_BODY_RATIO * across[0]:
+        radius = 0.5 * float(np.hypot(*across))
+        return np.linalg.norm(points - centre[:2], axis=1) - radius - FOOTPRINT_MARGIN
+    body = np.asarray(max(contain, key=lambda p: p.pixel_count).position if contain else centre, float)
+    dist = np.linalg.norm(points - body[:2], axis=1) - 0.5 * across[0]
+    for part in obj.parts:
+        if part.affordance != "contain":
+            dist = np.minimum(dist, _box_distance(points, part.position, rot, np.asarray(part.extent, float)))
+    return dist - FOOTPRINT_MARGIN
 
 
 def hand_clearance(grasp: pin.SE3, others: list[DetectedObject]) -> float:
