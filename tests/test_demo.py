@@ -214,10 +214,10 @@ def test_the_executor_table_is_set_for_the_tasks_objects_and_hand() -> None:
     from v2c_bringup.tasks import TASKS, executor_objects
 
     assert executor_objects(TASKS["pour-milk"]) == (("milk box", "cup"), "right")
-    assert executor_objects(TASKS["move-apple"]) == (("apple",), "left")
+    assert executor_objects(TASKS["move-fruit"]) == (("orange",), "left")  # the first fruit
     assert executor_objects(("bothhand take tray", "bothhand place tray")) == (("tray",), "both")
     objects, side = executor_objects(TASKS["serve-milk"])  # right and left hand: anywhere
-    assert side == "" and set(objects) == {"milk box", "bowl", "apple"}
+    assert side == "" and set(objects) == {"milk box", "bowl", "orange"}
 
 
 def test_a_tool_stands_in_the_holder_only_for_stirring_and_cutting() -> None:
@@ -232,5 +232,5 @@ def test_a_tool_stands_in_the_holder_only_for_stirring_and_cutting() -> None:
 def test_a_task_of_both_hands_sets_each_object_on_its_hands_side() -> None:
     from v2c_bringup.tasks import TASKS, object_sides
 
-    assert object_sides(TASKS["serve-milk"]) == {"milk box": "right", "bowl": "both", "apple": "left"}
+    assert object_sides(TASKS["serve-milk"]) == {"milk box": "right", "bowl": "both", "orange": "left"}
     assert object_sides(TASKS["pour-milk"]) == {}  # one hand: executor_objects gives its side

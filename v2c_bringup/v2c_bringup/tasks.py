@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 TASKS: dict[str, tuple[str, ...]] = {
     "pour-milk": ("righthand take milk box", "righthand pour milk to cup", "righthand place milk box"),
     "move-cup": ("righthand take cup", "righthand place cup"),
-    "move-apple": ("lefthand take apple", "lefthand place apple"),
+    "move-fruit": ("lefthand take fruit", "lefthand place fruit"),
     "reach-orange": ("righthand reach orange",),
     "fruit-to-bowl": ("righthand transfer orange to bowl",),
     "cut-orange": ("righthand take knife", "righthand cut orange"),
@@ -30,7 +30,7 @@ TASKS: dict[str, tuple[str, ...]] = {
         "righthand take milk box",
         "righthand pour milk to bowl",
         "righthand place milk box",
-        "lefthand transfer apple to bowl",
+        "lefthand transfer fruit to bowl",
     ),
 }
 """Named tasks: the commands of their clips, in order."""

@@ -70,12 +70,16 @@ MULTI = (
 )
 """Multi-step task templates (2–4 steps)."""
 WORDS = {
-    "o": ("cup", "bottle", "milk box", "apple", "orange"),
-    "f": ("apple", "orange", "lemon", "egg"),
+    "o": ("cup", "milk bottle", "milk box", "fruit", "orange"),
+    "f": ("fruit", "orange", "egg"),
     "b": ("bowl", "pan"),
     "c": ("cup", "bowl"),
 }
-"""What each template slot is drawn from (names both the demonstrator's and the executor's catalogs know)."""
+"""What each template slot is drawn from: names both the demonstrator's and the executor's catalogs
+know, in the words IIT-V2C's annotations use for them (../shared/iit_v2c: a taken or transferred
+fruit is "fruit" or "orange", 116 times, never "lemon" and twice "apple"; a bottle is a "milk
+bottle" or an "oil bottle", never a bare "bottle"). The executor's scene holds the first object a
+word names (an orange for "fruit", :func:`v2c_bringup.tasks.executor_objects`)."""
 TABLE_CLEARANCE = 0.05
 """Held objects must be this far above the table top (m)."""
 
