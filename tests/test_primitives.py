@@ -107,6 +107,22 @@ def test_a_turn_about_a_pivot_keeps_the_pivot_still_and_ends_at_the_goal() -> No
     assert np.allclose(end.translation, risen.translation) and np.allclose(end.rotation, risen.rotation)
 
 
+def test_status_names_the_seen_object_a_word_meant(robot: KinematicModel) -> None:
+    """The word fruit names an orange, an apple and a lemon: the executor takes the one nearest the acting
+    shoulder, and its status says which (watch-and-act judges that one); a target is named too."""
+    objects = [
+        detected("orange", (0.45, 0.25), (0.074, 0.074, 0.076), 7, "grasp"),
+        detected("apple", (0.45, -0.15), (0.08, 0.08, 0.08), 9, "grasp"),
+    ]
+    ex, _ = run(robot, ["righthand take fruit"], objects)
+    (done,) = ex.history
+    assert done.result == "ok" and (done.object, done.target) == ("apple", ""), done
+    assert ex.view.held["right"].name == "apple"
+    assert done.as_dict()["object"] == "apple"  # what the node publishes
+    ex, _ = run(robot, ["righthand take milk box", "righthand pour milk to cup"])
+    assert [(h.result, h.object, h.target) for h in ex.history] == [("ok", "milk box", ""), ("ok", "milk box", "cup")]
+
+
 def test_take_reaches_grasps_and_lifts(robot: KinematicModel) -> None:
     ex, _ = run(robot, ["righthand take milk box"])
     assert [h.result for h in ex.history] == ["ok"], ex.history

@@ -15,6 +15,10 @@ simulator judges every step:
 * place: the object resting on the table, upright (tilt < 15°);
 * transfer: the object inside the target's footprint.
 
+The object (and target) judged is the one the executor acted on (its status's ``object``) when the
+true command's words name it: *fruit* names an orange, an apple and a lemon, and the scene may
+hold more than one; else the first object the true words name, which the scene always holds.
+
 A failed episode is classified by its first failing cause: ``translation`` (a prediction differs),
 ``perception`` (the executor refused for want of a seen object), ``execution`` (otherwise).
 Prints a Markdown table, writes ``--json`` and a contact sheet of failures (``--sheet``).
@@ -200,8 +204,10 @@ def execute(
             status = ex.history[-1] if len(ex.history) > n_before else ex.status
             result = status.result or ("timeout" if ex.busy else status.state)
             plan = map_command(parse(true_text))
-            obj = next(n for n in plan.objects if n in scene.objects)  # required: always there
-            target = next((n for n in plan.targets if n in scene.objects), None)
+            # what the executor acted on, where the true words name it (fruit: the apple it took,
+            # though an orange stands there too); else the first object they name (required: there)
+            obj = next(n for n in (status.object, *plan.objects) if n in plan.objects and n in scene.objects)
+            target = next((n for n in (status.target, *plan.targets) if n in plan.targets and n in scene.objects), None)
             ok, judge = (
                 _judge(plan.primitive, scene, plant, plan.sides[0], obj, target) if result == "ok" else (False, {})
             )

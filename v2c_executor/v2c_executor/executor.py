@@ -152,6 +152,9 @@ class Status:
         result: ``ok``, ``failed``, ``refused`` or empty while running.
         reason: why it was refused or failed.
         queued: commands waiting.
+        object: the seen object the command acts on, once it runs (a word may name several:
+            ``fruit`` an orange, an apple or a lemon; the nearest to the acting shoulder is taken).
+        target: the seen object it acts on or into (``pour milk to cup``: the cup); empty if none.
     """
 
     state: str = IDLE
@@ -161,6 +164,8 @@ class Status:
     result: str = ""
     reason: str = ""
     queued: int = 0
+    object: str = ""
+    target: str = ""
 
     def as_dict(self) -> dict[str, str]:
         """Key/values for diagnostic_msgs (all strings)."""
@@ -190,6 +195,7 @@ class Executor:
         self.com_task: ComTask | None = None
         self.com_path: tuple[float, np.ndarray, np.ndarray] | None = None
         self.command_text = ""
+        self.grounded = ("", "")  # (object, target) of the running command
         q = plant.configuration()
         self.q_cmd = q.copy()
         self.home = robot.neutral_standing()
@@ -302,6 +308,7 @@ class Executor:
         else:
             steps.append(PRIMITIVES[plan.primitive](plan.sides, obj, target, cfg))
         self.current, self.command_text, self.n_steps = steps, text, len(steps)
+        self.grounded = (obj, target or "")
         q = self.plant.configuration()
         self.q_cmd[:7] = q[:7]
         self.wbc.set_stance(self.q_cmd)
@@ -321,7 +328,7 @@ class Executor:
         if c.torso_weight > 0 and self.robot.spec.torso_frame:
             self.balance.append(UprightTask(self.robot.spec.torso_frame, weight=c.torso_weight))
         self.targets = Targets(hands=self._hands_at(self.q_cmd, q), synergy=dict(self.synergy))
-        self.status = Status(RUNNING, text, steps[0].name, queued=len(self.queue))
+        self.status = Status(RUNNING, text, steps[0].name, queued=len(self.queue), object=obj, target=target or "")
 
     def tick(self) -> Status:
         """One control tick; returns the status."""
@@ -363,6 +370,8 @@ class Executor:
             f"{prim.name}/{prim.phase}" if prim.status != DONE else self.current[0].name,
             (done_steps + prim.progress) / self.n_steps,
             queued=len(self.queue),
+            object=self.grounded[0],
+            target=self.grounded[1],
         )
         try:
             self._control()
@@ -383,6 +392,8 @@ class Executor:
                 progress=1.0 if state == DONE else self.status.progress,
                 result="ok" if state == DONE else "failed",
                 reason=reason,
+                object=self.grounded[0],
+                target=self.grounded[1],
             )
         )
 

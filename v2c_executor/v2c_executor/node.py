@@ -15,7 +15,7 @@ with a status and no motion) and ``/v2c/objects`` (visualization_msgs/MarkerArra
 node: the only source of object poses).
 
 Publishes ``/joint_states`` (every loop tick), ``/v2c/executor/status`` (diagnostic_msgs: state,
-command, primitive, progress, result, reason, queued; on every change and once a second), and
+command, primitive, progress, result, reason, queued, object, target; on every change and once a second), and
 the head camera at ``camera_rate`` Hz of simulated time: ``rgb`` (rgb8), ``depth`` (32FC1, m),
 ``instance`` and ``affordance`` (32SC1), ``camera_info``, ``pose`` (PoseStamped, the optical frame
 in the world) with one stamp, plus the latched ``labels`` table (JSON).
