@@ -47,7 +47,7 @@ def detected(
 
 def kitchen() -> list[DetectedObject]:
     return [
-        detected("milk box", (0.50, -0.22), (0.07, 0.07, 0.2), 2, "grasp contain"),
+        detected("milk box", (0.50, -0.25), (0.07, 0.07, 0.2), 2, "grasp contain"),  # clear of the spoon's palm
         detected("cup", (0.48, 0.02), (0.08, 0.08, 0.095), 3, "grasp contain"),
         detected("plate", (0.55, -0.40), (0.2, 0.2, 0.022), 4, "support"),
         detected("spoon", (0.56, -0.03), (0.03, 0.03, 0.12), 5, "grasp"),
@@ -318,6 +318,40 @@ def test_side_grasp_turns_away_from_a_neighbour_in_the_hands_way() -> None:
     chosen = best_grasp(orange, "right", objects, TABLE_TOP + 0.05)
     assert hand_clearance(chosen, [box]) > hand_clearance(preferred, [box])
     assert np.linalg.norm(chosen.translation[:2] - orange.position[:2]) == pytest.approx(0.037, abs=1e-6)
+
+
+def test_nothing_may_stand_under_the_palm_at_the_pre_grasp_pose() -> None:
+    """Primitives reach seed 4001: a distractor block 1.3 cm into the footprint behind the palm
+    passed the sweep's overlap tolerance, and the palm came down on it (392 N). Under the palm the
+    overlap counts 2 cm more: that approach is out, and the grasp turns away from the block."""
+    from v2c_executor.primitives import (
+        HAND_FOOTPRINT,
+        NATURAL_APPROACH,
+        PALM_MARGIN,
+        PrimitiveConfig,
+        best_grasp,
+        footprint_distance,
+        hand_clearance,
+    )
+
+    orange = _round("orange", (0.5, 0.0), 0.037, 0.074, [], 2)
+    natural = best_grasp(orange, "right", {"orange": orange}, TABLE_TOP + 0.05)
+    np.testing.assert_allclose(natural.rotation[:, 2], NATURAL_APPROACH["right"], atol=1e-9)
+    # a 10 x 5 cm block, long across the approach, its footprint 1.3 cm into the palm's back at the
+    # pre-grasp pose
+    behind = natural.translation - (0.14 - 0.013 + 0.025 + 0.005) * natural.rotation[:, 2]
+    block = DetectedObject(
+        4, "distractor", "box", np.array([behind[0], behind[1], TABLE_TOP + 0.023]), natural.rotation[:, [0, 2, 1]] * [1, 1, -1],
+        np.array([0.10, 0.05, 0.046]), 1.0, 900,
+    )  # fmt: skip
+    sweep = natural.translation[:2] + HAND_FOOTPRINT @ np.vstack([natural.rotation[:2, 0], natural.rotation[:2, 2]])
+    assert float(np.min(footprint_distance(sweep, block))) == pytest.approx(-0.013, abs=1e-3)
+    tolerance = PrimitiveConfig().min_clearance
+    assert float(np.min(footprint_distance(sweep, block))) > tolerance  # the sweep alone let it through
+    assert hand_clearance(natural, [block]) == pytest.approx(-0.013 - PALM_MARGIN, abs=1e-3)
+    chosen = best_grasp(orange, "right", {"orange": orange, "distractor": block}, TABLE_TOP + 0.05, tolerance)
+    assert hand_clearance(chosen, [block]) >= tolerance
+    assert float(chosen.rotation[:, 2] @ natural.rotation[:, 2]) < np.cos(np.radians(5.0))
 
 
 def test_footprints_follow_the_seen_outline_a_pans_handle_and_a_boards_faces() -> None:
