@@ -302,6 +302,27 @@ def test_a_two_handed_task_layout_puts_each_object_on_its_hands_side():
         SceneConfig(required=("cup",), required_y_of=(("cup", (0.1, -0.1)),))
 
 
+def test_clutter_that_fits_nowhere_around_a_task_layout_is_left_out():
+    """Watch-and-act seed 7,000,129 (right hand pours from the milk box into the bowl, the left
+    puts the orange in the pan): with the four laid out in their strips, the last clutter object
+    fit nowhere and the run stopped. Now it is left out; the task's objects are all there."""
+    from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y
+
+    sides = {"milk box": "right", "bowl": "right", "orange": "left", "pan": "left"}
+    config = SceneConfig(
+        num_objects=6,
+        required=tuple(sides),
+        required_y_of=tuple((n, HAND_SIDE_Y[s]) for n, s in sides.items()),
+        required_gap=HAND_ROOM,
+        with_robot=False,
+        settle_time=0.0,
+    )
+    with build_scene(7_000_129, config) as scene:
+        assert set(sides) <= set(scene.objects) and len(scene.objects) == 5
+    with pytest.raises(RuntimeError, match="without overlap"):  # no task layout: still an error
+        build_scene(0, SceneConfig(num_objects=12, with_robot=False, settle_time=0.0))
+
+
 def test_world_sheet_command_writes_pngs(tmp_path):
     out, small = tmp_path / "sheet.png", tmp_path / "small.png"
     assert sheet_main(["--seed", "3", "--out", str(out), "--small", str(small), "--small-width", "640"]) == 0

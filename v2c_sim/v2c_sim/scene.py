@@ -276,6 +276,10 @@ def build_scene(seed: int, config: SceneConfig = SceneConfig()) -> Scene:
 
     Same seed and config → the same scene, byte for byte (``World.state_bytes`` and renders).
 
+    Around a task layout (``required_y``, ``required_y_of`` or a ``required_gap`` wider than
+    ``gap``), the task's objects are laid out first; a clutter object that then fits nowhere gives
+    way to a smaller one, and is left out when none is left.
+
     Raises:
         RuntimeError: the objects cannot be placed without overlap in the reach rectangle.
     """
@@ -346,13 +350,15 @@ def _populate(world: World, seed: int, config: SceneConfig, rng: np.random.Gener
         )
     spare = [n for n in pool if n not in names and not is_large(CATALOG[n])] if task_first else []
     for name in names:
-        while name not in laid_out:
+        while name and name not in laid_out:
             try:
                 laid_out[name] = _draw_pose(rng, config, placed, name)
             except RuntimeError:  # around a task layout, an object that does not fit gives way to a smaller one
-                if not spare:
+                if not (spare or task_first):
                     raise
-                name = spare.pop(0)
+                name = spare.pop(0) if spare else ""  # clutter that fits nowhere is left out
+        if not name:
+            continue
         spec = CATALOG[name]
         scale, (x, y, yaw) = laid_out[name]
         pose = yaw_pose(x, y, top + SPAWN_CLEARANCE, yaw)
