@@ -183,7 +183,7 @@ def test_transfer_lets_go_of_the_object_resting_on_the_targets_rim(robot: Kinema
 
 def test_cut_needs_a_knife_in_hand(robot: KinematicModel) -> None:
     knife = detected("knife", (0.45, -0.1), (0.03, 0.03, 0.1), 9, "grasp")
-    orange = detected("orange", (0.58, -0.28), (0.074, 0.074, 0.076), 7, "grasp")  # on the right hand's side
+    orange = detected("orange", (0.60, -0.30), (0.074, 0.074, 0.076), 7, "grasp")  # on the right hand's side
     objects = [o for o in kitchen() if o.name not in ("orange", "plate", "milk box")] + [knife, orange]
     ex, _ = run(robot, ["righthand cut orange"], objects)
     assert ex.history[-1].result == "failed" and "knife" in ex.history[-1].reason

@@ -405,14 +405,15 @@ HAND_FOOTPRINT = np.array(
 sweep from the pre-grasp pose (the palm's back 3.5 cm behind it: the row at -0.14, added after a
 left hand's palm came down on a bottle behind it, seed 4018) to the grasp pose and while closing,
 in the grasp frame."""
-PALM_FOOTPRINT = np.array([(x, z) for x in (-0.06, -0.02, 0.02, 0.06) for z in (-0.14, -0.12)])
-"""Points (grasp x, z; m) under the palm at the pre-grasp pose, which the hand comes straight down
-onto: what stands there is hit, however little it overlaps."""
+PALM_FOOTPRINT = np.array([(x, z) for x in (-0.06, -0.02, 0.02, 0.06, 0.1, 0.13) for z in (-0.14, -0.12)])
+"""Points (grasp x, z; m) of the hand at the pre-grasp pose, palm and open fingers, which it comes
+straight down onto: what stands under them is hit, however little it overlaps."""
 PALM_MARGIN = 0.02
 """A neighbour's clearance from :data:`PALM_FOOTPRINT` counts this much (m) less than from the rest
-of :data:`HAND_FOOTPRINT`: the overlap :attr:`PrimitiveConfig.min_clearance` lets the fingers'
-sweep make is none under the palm (palms came down on a distractor block 0.2 and 1.3 cm into its
-footprint, 393 N and 392 N: watch-and-act seed 7,000,005, primitives reach seed 4001)."""
+of :data:`HAND_FOOTPRINT`: the overlap :attr:`PrimitiveConfig.min_clearance` lets the hand's
+sweep to the grasp make is none under the hand coming down (palms came down on a distractor block
+0.2 and 1.3 cm into its footprint, 393 N and 392 N: watch-and-act seed 7,000,005, primitives reach
+seed 4001; open fingertips on a butter box 1.5 cm in, 270 N: reach seed 4047)."""
 CLEARANCE_WANTED = 0.02
 """Clearance (m) from other objects beyond which a grasp approach is not preferred for more."""
 GRASP_RAISE = 0.04
@@ -611,7 +612,7 @@ def footprint_distance(points: np.ndarray, obj: DetectedObject) -> np.ndarray:
 
 def hand_clearance(grasp: pin.SE3, others: list[DetectedObject]) -> float:
     """Smallest horizontal distance (m; negative: overlap) between the region a hand sweeps to
-    ``grasp`` (:data:`HAND_FOOTPRINT`; under the palm at the pre-grasp pose, :data:`PALM_FOOTPRINT`,
+    ``grasp`` (:data:`HAND_FOOTPRINT`; under the hand at the pre-grasp pose, :data:`PALM_FOOTPRINT`,
     :data:`PALM_MARGIN` less) and the footprints (:func:`footprint_distance`) of ``others`` that
     rise above the lowest finger (inf without any)."""
     axes = np.vstack([grasp.rotation[:2, 0], grasp.rotation[:2, 2]])
