@@ -276,20 +276,27 @@ def test_a_task_layout_puts_its_objects_on_the_hands_side_with_room_around_them(
         SceneConfig(required_gap=-0.1)
 
 
-def test_a_two_handed_task_layout_puts_each_object_on_its_hands_side():
-    """required_y_of: a task whose hands each work on their own objects (the right pours from the
-    milk box, the left puts the apple in the bowl both use) gets each object in its own strip."""
+def _two_handed_layout(sides: dict[str, str], num_objects: int) -> SceneConfig:
+    """A robot-free scene whose required objects each stand in the strip of the hand named."""
     from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y
 
-    sides = {"milk box": "right", "apple": "left", "bowl": "both"}
-    config = SceneConfig(
-        num_objects=5,
+    return SceneConfig(
+        num_objects=num_objects,
         required=tuple(sides),
         required_y_of=tuple((n, HAND_SIDE_Y[s]) for n, s in sides.items()),
         required_gap=HAND_ROOM,
         with_robot=False,
         settle_time=0.0,
     )
+
+
+def test_a_two_handed_task_layout_puts_each_object_on_its_hands_side():
+    """required_y_of: a task whose hands each work on their own objects (the right pours from the
+    milk box, the left puts the apple in the bowl both use) gets each object in its own strip."""
+    from v2c_sim.scene import HAND_SIDE_Y
+
+    sides = {"milk box": "right", "apple": "left", "bowl": "both"}
+    config = _two_handed_layout(sides, 5)
     for seed in range(4):
         with build_scene(seed, config) as scene:
             for name, side in sides.items():
@@ -306,17 +313,8 @@ def test_clutter_that_fits_nowhere_around_a_task_layout_is_left_out():
     """Watch-and-act seed 7,000,129 (right hand pours from the milk box into the bowl, the left
     puts the orange in the pan): with the four laid out in their strips, the last clutter object
     fit nowhere and the run stopped. Now it is left out; the task's objects are all there."""
-    from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y
-
     sides = {"milk box": "right", "bowl": "right", "orange": "left", "pan": "left"}
-    config = SceneConfig(
-        num_objects=6,
-        required=tuple(sides),
-        required_y_of=tuple((n, HAND_SIDE_Y[s]) for n, s in sides.items()),
-        required_gap=HAND_ROOM,
-        with_robot=False,
-        settle_time=0.0,
-    )
+    config = _two_handed_layout(sides, 6)
     with build_scene(7_000_129, config) as scene:
         assert set(sides) <= set(scene.objects) and len(scene.objects) == 5
     with pytest.raises(RuntimeError, match="without overlap"):  # no task layout: still an error
