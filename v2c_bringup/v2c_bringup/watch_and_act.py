@@ -81,8 +81,8 @@ WORDS = {
 }
 """What each template slot is drawn from: names both the demonstrator's and the executor's catalogs
 know, in the words IIT-V2C's annotations use for them (../shared/iit_v2c: a taken or transferred
-fruit is "fruit" or "orange", 116 times, never "lemon" and twice "apple"; a bottle is a "milk
-bottle" or an "oil bottle", never a bare "bottle"). The executor's scene holds the first object a
+fruit is "fruit" 116 times and "orange" 3 times, "apple" twice and "lemon" never; a bottle is a
+"milk bottle" or an "oil bottle", never a bare "bottle"). The executor's scene holds the first object a
 word names (an orange for "fruit", :func:`v2c_bringup.tasks.executor_objects`)."""
 TABLE_CLEARANCE = 0.05
 """Held objects must be this far above the table top (m)."""

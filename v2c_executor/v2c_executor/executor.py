@@ -153,7 +153,8 @@ class Status:
         reason: why it was refused or failed.
         queued: commands waiting.
         object: the seen object the command acts on, once it runs (a word may name several:
-            ``fruit`` an orange, an apple or a lemon; the nearest to the acting shoulder is taken).
+            ``fruit`` an orange, an apple or a lemon; the one a hand holds is taken, else the one
+            named exactly, else the nearest to the acting shoulder).
         target: the seen object it acts on or into (``pour milk to cup``: the cup); empty if none.
     """
 

@@ -561,8 +561,8 @@ rim, and an egg 15 cm from the rim was refused: every approach swept through the
 seed 7,000,000)."""
 BOX_MARGIN = 0.005
 """Margin (m) added all round a box's shadow: its fitted faces are where the camera sees them
-(:mod:`v2c_vision.core`), and at its corners the old circle had none (a spoon pinched 19 cm from a
-milk box, beside its corner, was taken with it, and 1.5 cm more refused it)."""
+(:mod:`v2c_vision.core`), and at its corners the circle the clearances were first measured
+against had none."""
 ROUND_BODY_RATIO = 1.15
 """A round object without a ``contain`` region that is seen this much longer one way than the
 other has something sticking out of its body where no region says (its footprint is then the
@@ -586,9 +586,10 @@ def footprint_distance(points: np.ndarray, obj: DetectedObject) -> np.ndarray:
     :data:`FOOTPRINT_MARGIN` (a round object) wider all round.
 
     The outline of a box is its shadow (:func:`_box_distance`). A cylinder (its axis the one
-    closest to world up, see :mod:`v2c_vision.core`) or a sphere is its body's circle, its smaller horizontal extent across (a
-    handle lengthens the other), centred on its ``contain`` region if it has one, with the box of
-    each other region (a pan's or a cup's handle, along the object's axes) added. A round object
+    closest to world up, see :mod:`v2c_vision.core`) or a sphere is its body's circle, its smaller
+    horizontal extent across (a handle lengthens the other), centred on its ``contain`` region if
+    it has one, with the box of each other region (a pan's or a cup's handle, along the object's
+    axes) added. A round object
     seen :data:`ROUND_BODY_RATIO` longer one way with no ``contain`` region to centre its body on
     (a bottle lying down, a jug whose handle is not seen as a region) is the circle through the
     corners of its seen extents."""
