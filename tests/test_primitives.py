@@ -371,7 +371,7 @@ def test_footprints_follow_the_seen_outline_a_pans_handle_and_a_boards_faces() -
     )  # fmt: skip
     beside = np.array([[0.60, 0.32 - 0.13 - 0.05], [0.80, 0.32 + 0.013 + 0.05], [0.60 - 0.13 - 0.05, 0.32]])
     np.testing.assert_allclose(footprint_distance(beside, pan), 0.05 - FOOTPRINT_MARGIN, atol=1e-9)
-    # the old circle through the seen extents' corners put the near side's point 8 cm inside
+    # the old circle through the seen extents' corners put the near side's point 6.7 cm inside
     assert float(np.linalg.norm(beside[0] - pan.position[:2])) < 0.5 * np.hypot(0.46, 0.26)
     egg = _round("egg", (0.52, 0.06), 0.023, 0.046, [], 2)
     g = best_grasp(egg, "left", {"egg": egg, "pan": pan}, TABLE_TOP + 0.05, -0.02)
