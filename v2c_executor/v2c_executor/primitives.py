@@ -405,11 +405,12 @@ HAND_FOOTPRINT = np.array(
 sweep from the pre-grasp pose (the palm's back 3.5 cm behind it: the row at -0.14, added after a
 left hand's palm came down on a bottle behind it, seed 4018) to the grasp pose and while closing,
 in the grasp frame."""
-PALM_FOOTPRINT = np.array([(x, z) for x in (-0.06, -0.02, 0.02, 0.06, 0.1, 0.13) for z in (-0.14, -0.12)])
-"""Points (grasp x, z; m) of the hand at the pre-grasp pose, palm and open fingers, which it comes
-straight down onto: what stands under them is hit, however little it overlaps."""
+UNDER_HAND = (HAND_FOOTPRINT[:, 0] >= -0.06) & (HAND_FOOTPRINT[:, 1] <= -0.12)
+"""Which points of :data:`HAND_FOOTPRINT` the hand covers at the pre-grasp pose, palm and open
+fingers, which it comes straight down onto: what stands under them is hit, however little it
+overlaps."""
 PALM_MARGIN = 0.02
-"""A neighbour's clearance from :data:`PALM_FOOTPRINT` counts this much (m) less than from the rest
+"""A neighbour's clearance from :data:`UNDER_HAND` counts this much (m) less than from the rest
 of :data:`HAND_FOOTPRINT`: the overlap :attr:`PrimitiveConfig.min_clearance` lets the hand's
 sweep to the grasp make is none under the hand coming down (palms came down on a distractor block
 0.2 and 1.3 cm into its footprint, 393 N and 392 N: watch-and-act seed 7,000,005, primitives reach
@@ -613,19 +614,16 @@ def footprint_distance(points: np.ndarray, obj: DetectedObject) -> np.ndarray:
 
 def hand_clearance(grasp: pin.SE3, others: list[DetectedObject]) -> float:
     """Smallest horizontal distance (m; negative: overlap) between the region a hand sweeps to
-    ``grasp`` (:data:`HAND_FOOTPRINT`; under the hand at the pre-grasp pose, :data:`PALM_FOOTPRINT`,
+    ``grasp`` (:data:`HAND_FOOTPRINT`; under the hand at the pre-grasp pose, :data:`UNDER_HAND`,
     :data:`PALM_MARGIN` less) and the footprints (:func:`footprint_distance`) of ``others`` that
     rise above the lowest finger (inf without any)."""
-    axes = np.vstack([grasp.rotation[:2, 0], grasp.rotation[:2, 2]])
-    sweep = grasp.translation[:2] + HAND_FOOTPRINT @ axes
-    palm = grasp.translation[:2] + PALM_FOOTPRINT @ axes
+    pts = grasp.translation[:2] + HAND_FOOTPRINT @ np.vstack([grasp.rotation[:2, 0], grasp.rotation[:2, 2]])
     best = np.inf
     for o in others:
         if float(top(o)[2]) < grasp.translation[2] - LOWEST_FINGER:
             continue
-        best = min(
-            best, float(np.min(footprint_distance(sweep, o))), float(np.min(footprint_distance(palm, o))) - PALM_MARGIN
-        )
+        d = footprint_distance(pts, o)
+        best = min(best, float(np.min(d)), float(np.min(d[UNDER_HAND])) - PALM_MARGIN)
     return best
 
 
