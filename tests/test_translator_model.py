@@ -23,13 +23,14 @@ COMMANDS = [
 
 
 def synthetic_set(n_clips: int = 20, n_frames: int = 12, dim: int = 24, seed: int = 0) -> FeatureSet:
-    """Clips whose features are a per-clip random pattern plus noise; some clips end in padding."""
+    """Clips whose features are a per-clip random pattern plus noise; some clips end in padding.
+    float16, as the feature cache gives them."""
     rng = np.random.default_rng(seed)
     feats = rng.normal(size=(n_clips, 1, dim)) + 0.1 * rng.normal(size=(n_clips, n_frames, dim))
     masks = np.ones((n_clips, n_frames), dtype=bool)
     masks[::3, n_frames // 2 :] = False
     feats[~masks] = 0.0
-    return FeatureSet([f"clip_{i}" for i in range(n_clips)], COMMANDS[:n_clips], feats.astype(np.float32), masks)
+    return FeatureSet([f"clip_{i}" for i in range(n_clips)], COMMANDS[:n_clips], feats.astype(np.float16), masks)
 
 
 VOCAB = Vocabulary.build(COMMANDS)
@@ -66,7 +67,7 @@ def test_model_overfits_20_clips_to_exact_match(arch: str, rnn: str) -> None:
     model, history, best = fit(
         cfg, VOCAB, data, data, lr=1e-2, batch_size=5, max_epochs=80, patience=80, seed=1, progress=False
     )
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     pred, _ = greedy_decode(model, f, m)
     texts = [VOCAB.decode(p.tolist()) for p in pred]
     assert texts == data.commands
@@ -80,7 +81,7 @@ def test_masked_loss_ignores_padding() -> None:
     x, y = encode_targets(VOCAB, data.commands[:6], max_words=10)
     tm = y != 0
     assert (~tm).any(), "the batch must contain padded targets"
-    f, m = torch.from_numpy(data.features[:6]), torch.from_numpy(data.masks[:6])
+    f, m = torch.from_numpy(data.features[:6]).float(), torch.from_numpy(data.masks[:6])
     logits = model(f, m, x)
     loss = sequence_loss(logits, y, tm)
     y2 = torch.where(tm, y, torch.randint_like(y, 3, len(VOCAB)))
@@ -98,7 +99,7 @@ def test_teacher_forcing_equals_stepwise_decoding_over_the_full_encoder(arch: st
     """forward() (which may skip encoder states the decoder never reads) = step() over a full encoding."""
     model = small_model(arch, "lstm", seed=2)
     data = synthetic_set(5, seed=6)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     x, _ = encode_targets(VOCAB, data.commands[:5], max_words=10)
     with torch.inference_mode():
         memory = model.encode(f, m)
@@ -115,7 +116,7 @@ def test_teacher_forcing_equals_stepwise_decoding_over_the_full_encoder(arch: st
 def test_beam_width_1_equals_greedy(arch: str, rnn: str) -> None:
     model = small_model(arch, rnn, seed=3)
     data = synthetic_set(8, seed=4)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     tokens, logprob = greedy_decode(model, f, m)
     for i in range(len(f)):
         seq, score = beam_decode(model, f[i : i + 1], m[i : i + 1], width=1)
@@ -155,7 +156,7 @@ def test_beam_search_finds_a_better_sequence_than_greedy_when_one_exists() -> No
 def test_save_load_gives_identical_outputs(tmp_path) -> None:
     model = small_model("attention", "gru", seed=5, dim=FEATURE_DIM, n_frames=30)
     data = synthetic_set(4, n_frames=30, dim=FEATURE_DIM)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     x, _ = encode_targets(VOCAB, data.commands[:4], 10)
     save_model(tmp_path / "fp32", model, VOCAB, "efficientnet-lite0", metrics={"x": 1}, dtype=torch.float32)
     loaded, vocab, config = load_captioner(tmp_path / "fp32")
@@ -245,7 +246,7 @@ def test_centred_features_ignore_the_static_scene() -> None:
     """With ``center``, adding one vector to every real frame of a clip (a different table, wall,
     lighting offset) does not change the output; without it, it does."""
     data = synthetic_set(4, seed=8)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     x, _ = encode_targets(VOCAB, data.commands[:4], max_words=10)
     shifted = f + torch.randn(4, 1, f.shape[-1]) * m[..., None]
     for center in (True, False):
@@ -263,7 +264,7 @@ def test_uncentred_cells_keep_what_stays_in_them() -> None:
     """With ``uncentred=1`` a shift of the grid cells is still centred away, one of the last cell
     (the hand window) is not."""
     data = synthetic_set(4, seed=8)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)  # 24 values: 8 channels x 3 cells
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)  # 24 values: 8 channels x 3 cells
     x, _ = encode_targets(VOCAB, data.commands[:4], max_words=10)
     last = (torch.arange(24) % 3 == 2).float()
     shift = torch.randn(4, 1, 24) * m[..., None]
@@ -292,7 +293,7 @@ def test_cell_projection_model_saves_loads_and_checks_its_extractor(tmp_path, ar
     model = Captioner(cfg).eval()
     assert model.cell_proj.weight.shape == (4, FEATURE_DIM) and model.encoder.input_size == 36
     data = synthetic_set(3, n_frames=30, dim=9 * FEATURE_DIM)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     save_model(tmp_path / "m", model, VOCAB, "efficientnet-lite0-grid3", dtype=torch.float32)
     loaded, _, _ = load_captioner(tmp_path / "m")
     with torch.inference_mode():
@@ -311,7 +312,7 @@ def test_cell_attention_ranges_over_frames_times_cells_and_skips_padding() -> No
                       cells=3, proj=5)  # fmt: skip
     model = Captioner(cfg).eval()
     data = synthetic_set(6, seed=9)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     assert (~m).any()
     x, _ = encode_targets(VOCAB, data.commands[:6], max_words=10)
     with torch.inference_mode():
@@ -340,7 +341,7 @@ def test_an_ensemble_of_one_decodes_as_its_member_and_of_several_as_their_mean(t
     from v2c_translator.models import Ensemble
 
     data = synthetic_set(5, seed=2)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     a, b = small_model("attention", "gru", seed=1), small_model("paper", "lstm", seed=2)
     with torch.inference_mode():
         tok_a, lp_a = greedy_decode(a, f, m)
@@ -372,7 +373,7 @@ def test_an_ensemble_folder_saves_loads_and_refuses_members_that_disagree(tmp_pa
     from v2c_translator.train import main as train_main
 
     data = synthetic_set(4, n_frames=30, dim=FEATURE_DIM)
-    f, m = torch.from_numpy(data.features), torch.from_numpy(data.masks)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)
     members = [small_model("attention", "lstm", seed=s, dim=FEATURE_DIM, n_frames=30) for s in (3, 4)]
     for i, member in enumerate(members):
         save_model(tmp_path / f"r{i}", member, VOCAB, "efficientnet-lite0", dtype=torch.float32, extra={"seed": i})

@@ -477,7 +477,9 @@ class FeatureSet:
     Attributes:
         clip_ids: ``N`` clip ids.
         commands: ``N`` ground-truth commands.
-        features: ``(N, n, D)`` float32.
+        features: ``(N, n, D)`` float16, the values the cache holds (half the memory of float32:
+            a training split of 4,437 clips of 12,800-dim features takes 3.4 GB); models take them
+            as float32.
         masks: ``(N, n)`` bool, True for real frames.
     """
 
@@ -533,7 +535,7 @@ def cache_splits(
     folders = [cache_dir(e.name, dataset_root, split, n_frames) for e in extractors]
     for folder in folders:
         folder.mkdir(parents=True, exist_ok=True)
-    feats = [np.zeros((len(dataset), n_frames, e.dim), dtype=np.float32) for e in extractors]
+    feats = [np.zeros((len(dataset), n_frames, e.dim), dtype=np.float16) for e in extractors]
     masks = np.zeros((len(dataset), n_frames), dtype=bool)
     desc = "+".join(e.name for e in extractors) + f" {split}"
     for i in tqdm(range(len(dataset)), desc=desc, unit="clip", disable=not progress):
@@ -564,8 +566,7 @@ def cache_splits(
                 tmp, features=f.astype(np.float16), mask=masks[i], key=np.array(f"{source}|{extractors[k].runtime}")
             )
             tmp.replace(path)
-            # what is cached is float16: use the same values now as on a later cache hit
-            feats[k][i] = f.astype(np.float16)
+            feats[k][i] = f  # float16, as on a later cache hit
     ids, commands = [a.clip_id for a in dataset.annotations], [a.command for a in dataset.annotations]
     return [FeatureSet(ids, commands, f, masks) for f in feats]
 

@@ -117,7 +117,7 @@ def evaluate_loss_and_exact(
     loss_sum = tokens = exact = 0.0
     with torch.inference_mode():
         for i in range(0, len(data.clip_ids), batch_size):
-            f = torch.from_numpy(data.features[i : i + batch_size])
+            f = torch.from_numpy(data.features[i : i + batch_size]).float()
             m = torch.from_numpy(data.masks[i : i + batch_size])
             cmds = data.commands[i : i + batch_size]
             x, y = encode_targets(vocab, cmds, model.cfg.max_words)
@@ -168,7 +168,7 @@ def fit(
             y = targets[idx]
             length = int((y != PAD_ID).sum(1).max())
             y, x = y[:, :length], inputs[idx, :length]
-            loss = sequence_loss(model(feats[idx], masks[idx], x), y, y != PAD_ID)
+            loss = sequence_loss(model(feats[idx].float(), masks[idx], x), y, y != PAD_ID)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if grad_clip > 0:
