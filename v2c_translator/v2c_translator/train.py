@@ -190,23 +190,30 @@ def fit(
     return model.eval(), history, best_epoch
 
 
-def plot_curves(history: Sequence[Epoch], best_epoch: int, path: Path) -> None:
-    """Loss (train, val) and validation exact match per epoch, to a PNG."""
+def plot_curves(runs: Sequence[tuple[str, Sequence[Epoch], int]], path: Path, title: str = "") -> None:
+    """Loss (train dashed, validation solid) and validation exact match per epoch of one or more
+    runs, to a PNG. ``runs``: ``(label, history, kept epoch)`` each; a dotted line marks the kept
+    epoch of each run, in its colour."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    ep = [h.epoch for h in history]
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 3.5))
-    a.plot(ep, [h.train_loss for h in history], label="train")
-    a.plot(ep, [h.val_loss for h in history], label="validation")
-    a.set(xlabel="epoch", ylabel="cross-entropy per word (nats)", yscale="log")
-    a.legend()
-    b.plot(ep, [100 * h.val_exact for h in history], color="C2")
-    b.set(xlabel="epoch", ylabel="validation exact match (%)", ylim=(0, 100))
-    for ax in (a, b):
-        ax.axvline(best_epoch, color="grey", ls=":")
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 3.8))
+    for k, (label, history, best) in enumerate(runs):
+        ep, c, name = [h.epoch for h in history], f"C{k}", f"{label} " if label else ""
+        a.plot(ep, [h.train_loss for h in history], color=c, ls="--", label=f"{name}train")
+        a.plot(ep, [h.val_loss for h in history], color=c, label=f"{name}validation")
+        b.plot(ep, [100 * h.val_exact for h in history], color=c, marker=".", label=label or None)
+        for ax in (a, b):
+            ax.axvline(best, color=c, ls=":")
+    a.set(xlabel="epoch", ylabel="masked cross-entropy per word (nats)", yscale="log", title="loss")
+    a.legend(fontsize="small")
+    b.set(xlabel="epoch", ylabel="validation exact match (%)", title="validation exact match (dotted: epoch kept)")
+    if any(label for label, _, _ in runs):
+        b.legend(fontsize="small")
+    if title:
+        fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
@@ -243,7 +250,7 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     metrics: dict = {"best_epoch": best, "epochs": len(history), "history": [asdict(h) for h in history]}
     metrics |= score_splits(out, splits, cfg.val_split, [test_key(t) for t in cfg.test_splits])
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
-    plot_curves(history, best, out / "curves.png")
+    plot_curves([("", history, best)], out / "curves.png")
     return metrics
 
 
@@ -307,9 +314,27 @@ def ensemble_main(argv: Sequence[str] | None = None) -> int:
         print(f"v2c-ensemble: {e}", file=sys.stderr)
         return 1
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    curves = [_run_curves(r) for r in args.runs]
+    if all(curves):
+        plot_curves(curves, out / "curves.png", title=f"the ensemble's {len(curves)} members (v2c-train runs)")
     _print_scores(metrics, [cfg.val_split, *tests])
     print(f"ensemble of {len(args.runs)}: {out}")
     return 0
+
+
+def _run_curves(run: Path) -> tuple[str, list[Epoch], int] | None:
+    """``(label, history, kept epoch)`` of a v2c-train run folder (label ``hidden 256, seed 0``),
+    None if it has no history."""
+    try:
+        metrics = json.loads((run / "metrics.json").read_text())
+        train = json.loads((run / "config.json").read_text())["train"]
+        return (
+            f"hidden {train['hidden']}, seed {train['seed']}",
+            [Epoch(**h) for h in metrics["history"]],
+            int(metrics["best_epoch"]),
+        )
+    except (OSError, KeyError, TypeError, ValueError):
+        return None
 
 
 def split_source(dataset: str, entry: str) -> tuple[str, str]:
