@@ -1,5 +1,5 @@
 """SIM-V2C generation throughput: rendered frames per second with 2 worker processes (target >= 40
-on 2 cores), and the projected time of the default 3,600-clip corpus.
+on 2 cores), and the projected time of the default 5,400-clip corpus.
 
     .venv/bin/python bench/bench_dataset.py [--clips 24] [--workers 2] [--preset standard]
 """

@@ -65,7 +65,7 @@ def test_default_plan_follows_iit_v2c(iit_v2c_dev: Path) -> None:
     config = GeneratorConfig()
     plans = plan_corpus(config, seed=0, annotation_path=iit_v2c_dev)
     commands = [c for p in plans for c in p.commands]
-    assert len(commands) == config.clips == 3600
+    assert len(commands) == config.clips == 5400
     counts = Counter(commands)
     assert len(counts) >= 60
     verbs = Counter(TASK_BY_TEXT[c].command.verb for c in commands)

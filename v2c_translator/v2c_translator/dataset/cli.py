@@ -1,6 +1,6 @@
 """``v2c-dataset``: generate SIM-V2C, print statistics of an IIT-V2C-format dataset, draw contact sheets.
 
-    v2c-dataset generate --clips 3600 --seed 0 --workers 2 --preset standard [--out DIR]
+    v2c-dataset generate --clips 5400 --seed 0 --workers 2 --preset standard [--out DIR]
         [--val-fraction F] [--test-fraction F]
     v2c-dataset stats DIR [--json PATH]
     v2c-dataset sheet DIR [--out-dir DIR] [--clips 24] [--hands]

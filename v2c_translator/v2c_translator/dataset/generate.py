@@ -119,7 +119,7 @@ class GeneratorConfig:
         max_attempts: tries per clip before its video gives the clip up.
     """
 
-    clips: int = 3600
+    clips: int = 5400
     clips_per_video: int = 6
     width: int = 320
     height: int = 240
