@@ -104,14 +104,7 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     ens = tmp_path / "ens"
     assert train.ensemble_main([str(run), str(tmp_path / "run2"), "--out", str(ens), "--quiet"]) == 0
     assert "ensemble of 2" in capsys.readouterr().out
-    made = {
-        "config.json",
-        "vocab.json",
-        "model-0.pt",
-        "model-1.pt",
-        "metrics.json",
-        "curves.png",
-    }  # the members' curves
+    made = {"config.json", "vocab.json", "model-0.pt", "model-1.pt", "metrics.json", "curves.png"}  # curves: members'
     assert {p.name for p in ens.iterdir()} == made
     ens_metrics = json.loads((ens / "metrics.json").read_text())
     assert ens_metrics["members"] == ["run1", "run2"] and ens_metrics["test"]["exact_match"] == 1.0

@@ -478,7 +478,7 @@ class FeatureSet:
         clip_ids: ``N`` clip ids.
         commands: ``N`` ground-truth commands.
         features: ``(N, n, D)`` float16, the values the cache holds (half the memory of float32:
-            a training split of 4,437 clips of 12,800-dim features takes 3.4 GB); models take them
+            a training split of 4,410 clips of 30 × 12,800 values takes 3.4 GB); models take them
             as float32.
         masks: ``(N, n)`` bool, True for real frames.
     """
