@@ -4,12 +4,13 @@ hand, and stir and cut move that tip (not the hand) inside the container and acr
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from test_primitives import CONFIG, FAST, TABLE_TOP, detected
 
 from robot_description.catalog import HOLDER_SLOT, UTENSIL_HOLDER
 from v2c_executor.executor import Executor, KinematicPlant
-from v2c_executor.primitives import PINCH_POINT, best_grasp, pinched, tool_tip
+from v2c_executor.primitives import PINCH_POINT, best_grasp, edge_drop, pinched, tool_tip
 from v2c_executor.robots import default_spec
 from v2c_executor.wbc.model import KinematicModel
 from v2c_vision.core import DetectedObject, PartFrame
@@ -19,13 +20,14 @@ HOLDER_XY = (0.5, -0.2)
 HOLDER_TOP = TABLE_TOP + UTENSIL_HOLDER.size[2]
 
 
-def standing_tool(name: str, length: float, handle: float) -> DetectedObject:
+def standing_tool(name: str, length: float, handle: float, rot: np.ndarray = UP) -> DetectedObject:
     """A tool standing in the holder at :data:`HOLDER_XY` as the vision core sees it: the part above
-    the holder's top (``length`` m of it), its handle (the top ``handle`` m) a ``grasp`` part."""
-    seen = np.array([*HOLDER_XY, HOLDER_TOP + length / 2])
-    grip = np.array([*HOLDER_XY, HOLDER_TOP + length - handle / 2])
-    parts = (PartFrame("grasp", grip, UP, np.array([0.02, 0.015, handle]), 800),)
-    return DetectedObject(5, name, "box", seen, UP, np.array([0.028, 0.018, length]), 1.0, 1000, parts)
+    the holder's top (``length`` m of it along its axis ``rot[:, 2]``, from the middle of the
+    holder's top), its handle (the top ``handle`` m) a ``grasp`` part."""
+    base, axis = np.array([*HOLDER_XY, HOLDER_TOP]), rot[:, 2]
+    seen, grip = base + axis * length / 2, base + axis * (length - handle / 2)
+    parts = (PartFrame("grasp", grip, rot, np.array([0.02, 0.015, handle]), 800),)
+    return DetectedObject(5, name, "box", seen, rot, np.array([0.028, 0.018, length]), 1.0, 1000, parts)
 
 
 def holder() -> DetectedObject:
@@ -93,3 +95,18 @@ def test_cut_saws_the_knifes_tip_across_the_top_of_the_fruit(robot: KinematicMod
     off = np.linalg.norm(tips[:, :2] - orange.position[:2], axis=1)
     assert 0.01 < off.max() <= 0.037 - FAST.cut_margin + 0.003, "strokes over the fruit"
     assert np.all(tips[:, 2] <= top + 0.003) and tips[:, 2].min() == pytest.approx(top - FAST.cut_depth, abs=0.003)
+
+
+def test_the_blades_lowest_corner_not_its_tip_saws_on_the_top(robot: KinematicModel) -> None:
+    """A knife leaning 20° across its width in the slot: its hidden end leans with it, and the saw
+    keeps the end's lowest corner (at most the slot's half length out from the tip) on the top."""
+    assert edge_drop(UP) == 0.0
+    lean = pin.utils.rotate("y", np.radians(20.0))
+    drop = 0.5 * HOLDER_SLOT[1] * np.sin(np.radians(20.0))
+    assert edge_drop(lean) == pytest.approx(drop)
+    knife = standing_tool("knife", 0.17, 0.10, lean)
+    orange = detected("orange", (0.58, -0.02), (0.074, 0.074, 0.076), 7, "grasp")
+    ex, tips = run_tool(robot, ["righthand take knife", "righthand cut orange"], [knife, holder(), orange], "cut/saw")
+    assert [h.result for h in ex.history] == ["ok", "ok"], [(h.command, h.reason) for h in ex.history]
+    top = TABLE_TOP + 0.076
+    assert tips[:, 2].min() == pytest.approx(top + drop - FAST.cut_depth, abs=0.002), "the corner, not the tip"

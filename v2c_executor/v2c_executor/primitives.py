@@ -68,8 +68,9 @@ class PrimitiveConfig:
         cut_stroke: half length of a sawing stroke (m) along the blade, at most the cut
             object's radius less ``cut_margin``; cut_strokes strokes at cut_period (s) each.
         cut_margin: least distance (m) the blade's tip stays inside the cut object's outline.
-        cut_depth: how far the blade's tip goes below the top of what it cuts by the last stroke
-            (m): it saws across the top (rigid fruit cannot be cut through in the simulation).
+        cut_depth: how far the blade's lowest edge goes below the top of what it cuts by the
+            last stroke (m): it saws across the top (rigid fruit cannot be cut through in the
+            simulation; pressed deeper, it slides away from under the blade).
         push_distance: how far ``push`` moves the object (m).
         min_clearance: least clearance (m; negative: overlap) between the region a hand sweeps on
             its best approach (:data:`HAND_FOOTPRINT`, drawn with a margin) and the other objects'
@@ -112,7 +113,7 @@ class PrimitiveConfig:
     cut_strokes: int = 3
     cut_margin: float = 0.01
     cut_period: float = 1.5
-    cut_depth: float = 0.005
+    cut_depth: float = 0.002
     push_distance: float = 0.08
     min_clearance: float = -0.02
     collision_force: float = 40.0
@@ -1259,20 +1260,35 @@ class Stir(_ToolUse):
         ]
 
 
+def edge_drop(tool_in_world: np.ndarray) -> float:
+    """How far (m) the lowest corner of a held tool's hidden end may hang below its tip (the end's
+    centre, :func:`tool_tip`) for the tool's axes in the world now (``tool_in_world``: columns x,
+    y, z of the tool as seen standing: x its width, y its thickness, z its axis): the end is no
+    larger than the utensil holder's slot it stood in (``HOLDER_SLOT``: its width along the
+    slot's long side), and a tool tilted in the hand tilts that end with it."""
+    x, y = tool_in_world[:, 0], tool_in_world[:, 1]
+    return 0.5 * (HOLDER_SLOT[1] * abs(float(x[2])) + HOLDER_SLOT[0] * abs(float(y[2])))
+
+
 class Cut(_ToolUse):
-    """Sawing strokes of the held knife's tip across the top of the target object (the command's
+    """Sawing strokes of the held knife's blade across the top of the target object (the command's
     object is the thing cut when the hand holds a knife; the held tool otherwise): over it, down
-    onto its top, ``cut_strokes`` strokes of ±``cut_stroke`` (less on a small fruit) along the
-    blade (its horizontal width as perceived) sinking to ``cut_depth`` below the top, back up."""
+    until the blade's lowest edge (:func:`edge_drop` below its tip) is on the top,
+    ``cut_strokes`` strokes of ±``cut_stroke`` (less on a small fruit) along the blade (its
+    horizontal width as perceived) with that edge sinking to ``cut_depth`` below the top, back
+    up. With the tip's centre on the top and 5 mm in, a blade's corner (6° down across its
+    width) pressed into an orange at up to 140 N and pushed it 4.5 cm along the stroke, off the
+    blade's path (cut, left hand, seed 4003)."""
 
     name = "cut"
 
     def plan(self, view: WorldView) -> list[Phase]:
         c, side = self.config, self.sides[0]
         tgt, held, rot, tip = self._tool(view, "knife to cut with")
-        surface = top(tgt)
+        tool = rot @ held.hand_to_object.rotation
+        surface = top(tgt) + np.array([0.0, 0.0, edge_drop(tool)])
         over = surface + np.array([0.0, 0.0, c.tool_clearance])
-        along = _horizontal(rot @ held.hand_to_object.rotation[:, 0])
+        along = _horizontal(tool[:, 0])
         half = float(np.clip(0.5 * float(np.min(tgt.extent[:2])) - c.cut_margin, 0.0, c.cut_stroke))
         period, strokes = c.cut_period, c.cut_strokes
 
