@@ -72,6 +72,9 @@ class PrimitiveConfig:
             last stroke (m): it saws across the top (rigid fruit cannot be cut through in the
             simulation; pressed deeper, it slides away from under the blade).
         push_distance: how far ``push`` moves the object (m).
+        approach_retries: how many times a one-handed reach (take) whose hand stops short of a pose
+            on its way to the grasp tries again from where it stopped, with the best other side
+            grasp approach at least ``retry_turn`` (rad) away from every approach that stopped.
         min_clearance: least clearance (m; negative: overlap) between the region a hand sweeps on
             its best approach (:data:`HAND_FOOTPRINT`, drawn with a margin) and the other objects'
             footprints (:func:`footprint_distance`) for a grasp to be tried; below it the primitive
@@ -115,6 +118,8 @@ class PrimitiveConfig:
     cut_period: float = 1.5
     cut_depth: float = 0.002
     push_distance: float = 0.08
+    approach_retries: int = 2
+    retry_turn: float = float(np.radians(20.0))
     min_clearance: float = -0.02
     collision_force: float = 40.0
 
@@ -214,6 +219,10 @@ class PrimitiveFailed(Exception):
     """A phase found the primitive cannot go on; the message is the reason."""
 
 
+class Unreachable(PrimitiveFailed):
+    """A move's hand stopped short of its pose (a joint at its limit, the balance limit)."""
+
+
 Goal = Callable[[WorldView], dict[str, pin.SE3]]
 """Computes a phase's end poses (side → grasp frame pose) when the phase starts."""
 
@@ -302,7 +311,7 @@ class Move(Phase):
             return True
         if t > self.duration + c.settle:
             side, (p, r) = max(errors.items(), key=lambda kv: kv[1][0])
-            raise PrimitiveFailed(
+            raise Unreachable(
                 f"target unreachable: {side} hand stopped {p:.3f} m / {np.degrees(r):.0f} deg from its {self.label} pose"
             )
         return False
@@ -660,7 +669,18 @@ def best_grasp(
     floor: float,
     min_clearance: float = -np.inf,
 ) -> pin.SE3:
-    """The side grasp (a pinch for a standing tool, :func:`pinch_grasp`) among
+    """The first of :func:`grasp_candidates`."""
+    return grasp_candidates(obj, side, objects, floor, min_clearance)[0]
+
+
+def grasp_candidates(
+    obj: DetectedObject,
+    side: str,
+    objects: Mapping[str, DetectedObject],
+    floor: float,
+    min_clearance: float = -np.inf,
+) -> list[pin.SE3]:
+    """Side grasps, best first: the side grasp (a pinch for a standing tool, :func:`pinch_grasp`) among
     :func:`grasp_approaches` whose swept hand region keeps clearest of the other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), among those
     at least ``min_clearance`` clear, its frame raised to at least ``floor`` (m, world z).
 
@@ -668,7 +688,8 @@ def best_grasp(
     is tried again just high enough for the hand to pass above that neighbour's top, up to
     :data:`GRASP_RAISE` higher, as long as the palm's centre stays :data:`GRASP_TOP_MARGIN` below
     the object's top; the lowest of the clearest heights wins. (Pour seed 4009: the palm, 1.8 cm
-    into a butter box's footprint, ran onto its top; 3.3 cm higher it passes over it.)
+    into a butter box's footprint, ran onto its top; 3.3 cm higher it passes over it.) The other
+    approaches at least ``min_clearance`` clear follow, in the same order.
 
     Raises:
         PrimitiveFailed: every approach sweeps the hand closer than ``min_clearance`` (m; negative:
@@ -705,7 +726,7 @@ def best_grasp(
             f"blocked: every {side} hand approach to the {obj.name} sweeps through the {blocker.name} "
             f"({-clearance:.3f} m overlap)"
         )
-    return max(clear, key=lambda sg: sg[0])[2]
+    return [g for _, _, g in sorted(clear, key=lambda sg: -sg[0])]
 
 
 RIM_TILT = np.radians(20.0)
@@ -851,7 +872,12 @@ class Primitive:
                     return
                 self.phases[self.index].begin(view, targets)
         except PrimitiveFailed as e:
-            self.status, self.reason = FAILED, str(e)
+            if not self.recover(e, view, targets):
+                self.status, self.reason = FAILED, str(e)
+
+    def recover(self, error: PrimitiveFailed, view: WorldView, targets: Targets) -> bool:
+        """Hook: try another way after ``error`` (True: new phases are running; the base never does)."""
+        return False
 
     def on_phase_done(self, label: str, view: WorldView) -> None:
         """Hook: bookkeeping after a phase (e.g. record a grasp)."""
@@ -882,20 +908,58 @@ class Reach(Primitive):
     lower than that rises straight up first), down to it, then onto the object's grasp frame.
     When the straight way to above the pre-grasp pose passes over another object's top
     (:func:`path_blocker_top`), the hand first travels at a height that clears it to above that
-    pose, then goes down."""
+    pose, then goes down. A single hand that stops short of a pose on that way tries again
+    from where it stopped with another approach (:meth:`recover`)."""
 
     name = "reach"
+    approach_phases = ("rise", "travel", "above", "pre-grasp", "grasp")
+    """The phases on the way to the grasp (and onto it) whose stopping short :meth:`recover` answers."""
+
+    def __init__(self, sides: tuple[str, ...], obj: str, target: str | None, config: PrimitiveConfig) -> None:
+        super().__init__(sides, obj, target, config)
+        self.stopped: list[np.ndarray] = []
+        """Horizontal approach directions (world, unit) with which the hand stopped short."""
+
+    def _grasp(self, obj: DetectedObject, view: WorldView, floor: float) -> pin.SE3:
+        """The best single-hand grasp whose approach is at least ``retry_turn`` away from every
+        approach in :attr:`stopped`."""
+        side, c = self.sides[0], self.config
+        for g in grasp_candidates(obj, side, view.objects, floor, c.min_clearance):
+            z = _horizontal(g.rotation[:, 2])
+            if all(float(z @ d) < np.cos(c.retry_turn) for d in self.stopped):
+                return g
+        raise PrimitiveFailed(f"no other {side} hand approach to the {obj.name}")
+
+    def recover(self, error: PrimitiveFailed, view: WorldView, targets: Targets) -> bool:
+        """After the hand stopped short on its way to the grasp or onto it (a joint at its
+        limit), plan again from where it is with the best approach not tried, up to ``approach_retries``
+        times. (Pour seed 4002, left hand: taking a cup 14 cm right of the body's middle, the
+        hand stopped 6.3 cm short of the pose above its pre-grasp, its shoulder's roll and its
+        wrist's at their limits; approached 20° more from the front, it takes the cup.)"""
+        label = self.phase
+        if not isinstance(error, Unreachable) or len(self.sides) != 1 or label not in self.approach_phases:
+            return False
+        if len(self.stopped) >= self.config.approach_retries:
+            return False
+        side = self.sides[0]
+        self.stopped.append(_horizontal(self.grasps[side].rotation[:, 2]))
+        targets.hands[side] = view.hand_pose[side].copy()  # the next moves start where it stopped
+        try:
+            self.phases = self.plan(view)
+        except PrimitiveFailed:
+            return False
+        self.index = 0
+        self.phases[0].begin(view, targets)
+        return True
 
     def plan(self, view: WorldView) -> list[Phase]:
         c = self.config
         obj = _seen(view, self.obj)
         table = view.objects.get("table")
         floor = top(table)[2] + c.support_clearance if table is not None else -np.inf
-        if len(self.sides) == 2:
-            grasps = bimanual_grasps(obj)
-        else:
-            grasps = {s: best_grasp(obj, s, view.objects, floor, c.min_clearance) for s in self.sides}
-        along = 0.0 if len(self.sides) == 2 or pinched(obj) else c.finger_offset
+        two = len(self.sides) == 2
+        self.grasps = grasps = bimanual_grasps(obj) if two else {self.sides[0]: self._grasp(obj, view, floor)}
+        along = 0.0 if two or pinched(obj) else c.finger_offset
         grasps = {
             s: pin.SE3(g.rotation, g.translation - c.grasp_clearance * g.rotation[:, 2] - along * g.rotation[:, 0])
             for s, g in grasps.items()
