@@ -643,3 +643,33 @@ def test_a_hand_holding_something_else_puts_it_back_before_it_takes_the_next(rob
     # the hand that let the cup go beside it rises clear before it travels to the milk box
     assert steps[steps.index("place/withdraw") + 1 :][:3] == ["take", "take/open", "take/rise"], steps
     assert ex.view.held["right"].name == "milk box"
+
+
+def test_a_hand_that_stops_short_of_its_grasp_plans_again_with_another_approach(robot: KinematicModel) -> None:
+    """A cup 22 cm right of the body's middle and 30 cm out, for the left hand: its best approach
+    stops 2.3 cm short of the grasp pose (an arm joint at its limit). Allowed no retry, the take
+    fails there; allowed them, the hand plans again from where it stopped with an approach at
+    least ``retry_turn`` from that one and takes the cup."""
+    import dataclasses
+
+    cup = dataclasses.replace(detected("cup", (0.30, -0.22), (0.08, 0.08, 0.095), 3, "grasp contain"), shape="cylinder")
+    for retries in (0, 2):
+        config = dataclasses.replace(CONFIG, primitives=dataclasses.replace(FAST, approach_retries=retries))
+        plant = KinematicPlant(robot, [cup], grasp_radius=0.06)
+        ex = Executor(robot, plant, config)
+        ex.set_objects([cup])
+        ex.submit("lefthand take cup")
+        take = None
+        while ex.busy and plant.time < 30.0:
+            ex.tick()
+            take = ex.current[0] if ex.current else take
+        last = ex.history[-1]
+        if retries == 0:
+            assert last.result == "failed" and "stopped" in last.reason and "grasp pose" in last.reason, last
+            assert take.stopped == []
+            continue
+        assert last.result == "ok", last
+        assert ex.view.held["left"].name == "cup"
+        assert len(take.stopped) == 1
+        used = take.grasps["left"].rotation[:, 2]
+        assert float(used[:2] @ take.stopped[0][:2]) / np.linalg.norm(used[:2]) <= np.cos(FAST.retry_turn) + 1e-9
