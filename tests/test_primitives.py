@@ -673,3 +673,37 @@ def test_a_hand_that_stops_short_of_its_grasp_plans_again_with_another_approach(
         assert len(take.stopped) == 1
         used = take.grasps["left"].rotation[:, 2]
         assert float(used[:2] @ take.stopped[0][:2]) / np.linalg.norm(used[:2]) <= np.cos(FAST.retry_turn) + 1e-9
+
+
+def test_a_poured_container_crosses_over_a_tall_bottle_in_its_way(robot: KinematicModel) -> None:
+    """A 26 cm bottle between the milk box and the cup: the lifted milk box rises until its bottom
+    clears the bottle's top by ``tool_clearance``, crosses, comes down over the cup and pours.
+    Without the bottle it goes straight over (no rise, no crossing)."""
+    from v2c_executor.primitives import RISE_MIN
+
+    milk, cup = kitchen()[0], kitchen()[1]
+    bottle = detected("bottle", (0.49, -0.12), (0.07, 0.07, 0.26), 9, "grasp")
+    half = float(milk.extent[2]) / 2
+    for objects in ([milk, cup, bottle], [milk, cup]):
+        plant = KinematicPlant(robot, objects)
+        ex = Executor(robot, plant, CONFIG)
+        ex.set_objects(objects)
+        ex.submit("righthand take milk box")
+        ex.submit("righthand pour milk to cup")
+        phases, lowest = [], np.inf
+        while ex.busy and plant.time < 60.0:
+            ex.tick()
+            held = ex.view.held.get("right")
+            if ex.status.command.startswith("righthand pour") and held is not None:
+                phases.append(ex.status.primitive)
+                box = ex.view.hand_pose["right"] * held.hand_to_object
+                bottom = box.translation - box.rotation[:, 2] * half
+                if np.linalg.norm(bottom[:2] - bottle.position[:2]) < 0.07:
+                    lowest = min(lowest, float(bottom[2]))
+        assert [h.result for h in ex.history] == ["ok", "ok"], [(h.command, h.reason) for h in ex.history]
+        crossed = {"pour/rise", "pour/across"} <= set(phases)
+        if bottle in objects:
+            assert crossed, sorted(set(phases))
+            assert np.isfinite(lowest) and lowest >= TABLE_TOP + 0.26 + FAST.tool_clearance - RISE_MIN, "over its top"
+        else:
+            assert not crossed and "pour/over target" in phases

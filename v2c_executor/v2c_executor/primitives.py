@@ -1164,7 +1164,12 @@ class Pour(Primitive):
     """Bring the held container's top above the target's opening (``pour_lead`` short of its
     centre, ``pour_height`` above its rim), turn it about its top by ``pour_angle`` about the
     horizontal axis across the way to the target over ``pour_tilt_time``, keep it tilted
-    ``pour_dwell`` (until it has emptied), turn it back while rising ``pour_height``."""
+    ``pour_dwell`` (until it has emptied), turn it back while rising ``pour_height``. When an
+    object near the way there stands taller than the container's bottom, the container first
+    rises straight up until its bottom clears that top by ``tool_clearance``, crosses at that
+    height and comes down over the target (:func:`tip_travel_height`, for the bottom): carried
+    straight across, a glass ran the hand into a 26 cm bottle between it and the bowl (78 N,
+    right hand, seed 4007)."""
 
     name = "pour"
 
@@ -1196,6 +1201,11 @@ class Pour(Primitive):
         goal_spout = goal_spout - c.pour_lead * mouth
         above = goal_spout - spout_offset
         over = _hand_for_object_at(held, hand, above)
+        bottom_now, bottom_over = obj_now.translation - spout_offset, above - spout_offset
+        others = [o for n, o in view.objects.items() if n not in (tgt.name, held.name, "table")]
+        height = tip_travel_height(bottom_now, bottom_over, others, c.tool_clearance)
+        rise = offset(hand, [0.0, 0.0, height - float(bottom_now[2])])
+        across = offset(over, [0.0, 0.0, height - float(bottom_over[2])])
 
         # the container turns about its top centre (the spout stays over the target) both ways:
         # along a straight line its body swung out and dipped, flinging the particles wide and
@@ -1218,8 +1228,11 @@ class Pour(Primitive):
         def clear(v: WorldView) -> dict[str, pin.SE3]:  # rising as it turns back, clear of the rim
             return {side: offset(level[side], [0.0, 0.0, c.pour_height])}
 
+        free = {"via": True, "free_axis": axis, "free_point": centre}
         return [
-            Move("over target", lambda v: {side: over}, c, via=True, free_axis=axis, free_point=centre),
+            *([Move("rise", lambda v: {side: rise}, c, **free)] if height - bottom_now[2] > RISE_MIN else []),
+            *([Move("across", lambda v: {side: across}, c, **free)] if height - bottom_over[2] > RISE_MIN else []),
+            Move("over target", lambda v: {side: over}, c, **free),
             Move(
                 "tilt", poured, c, duration=c.pour_tilt_time, via=True, pivot=pivot, free_axis=axis, free_point=centre
             ),
