@@ -296,10 +296,10 @@ def test_round_grasp_sits_on_the_surface_and_a_cup_is_taken_by_its_body_away_fro
 
 
 def test_side_grasp_turns_away_from_a_neighbour_in_the_hands_way() -> None:
-    from v2c_executor.primitives import NATURAL_APPROACH, best_grasp, hand_clearance
+    from v2c_executor.primitives import NATURAL_APPROACH, grasp_candidates, hand_clearance
 
     orange = _round("orange", (0.5, 0.0), 0.037, 0.074, [], 2)
-    preferred = best_grasp(orange, "right", {"orange": orange}, TABLE_TOP + 0.05)
+    preferred = grasp_candidates(orange, "right", {"orange": orange}, TABLE_TOP + 0.05)[0]
     np.testing.assert_allclose(preferred.rotation[:, 2], NATURAL_APPROACH["right"], atol=1e-9)
     # a box where the preferred approach's fingers would be
     fingers = preferred.translation + 0.09 * preferred.rotation[:, 0]
@@ -315,7 +315,7 @@ def test_side_grasp_turns_away_from_a_neighbour_in_the_hands_way() -> None:
     )
     objects = {"orange": orange, "milk box": box}
     assert hand_clearance(preferred, [box]) < 0.0
-    chosen = best_grasp(orange, "right", objects, TABLE_TOP + 0.05)
+    chosen = grasp_candidates(orange, "right", objects, TABLE_TOP + 0.05)[0]
     assert hand_clearance(chosen, [box]) > hand_clearance(preferred, [box])
     assert np.linalg.norm(chosen.translation[:2] - orange.position[:2]) == pytest.approx(0.037, abs=1e-6)
 
@@ -329,13 +329,13 @@ def test_nothing_may_stand_under_the_palm_at_the_pre_grasp_pose() -> None:
         NATURAL_APPROACH,
         PALM_MARGIN,
         PrimitiveConfig,
-        best_grasp,
         footprint_distance,
+        grasp_candidates,
         hand_clearance,
     )
 
     orange = _round("orange", (0.5, 0.0), 0.037, 0.074, [], 2)
-    natural = best_grasp(orange, "right", {"orange": orange}, TABLE_TOP + 0.05)
+    natural = grasp_candidates(orange, "right", {"orange": orange}, TABLE_TOP + 0.05)[0]
     np.testing.assert_allclose(natural.rotation[:, 2], NATURAL_APPROACH["right"], atol=1e-9)
     # a 10 x 5 cm block, long across the approach, its footprint 1.3 cm into the palm's back at the
     # pre-grasp pose
@@ -349,7 +349,7 @@ def test_nothing_may_stand_under_the_palm_at_the_pre_grasp_pose() -> None:
     tolerance = PrimitiveConfig().min_clearance
     assert float(np.min(footprint_distance(sweep, block))) > tolerance  # the sweep alone let it through
     assert hand_clearance(natural, [block]) == pytest.approx(-0.013 - PALM_MARGIN, abs=1e-3)
-    chosen = best_grasp(orange, "right", {"orange": orange, "distractor": block}, TABLE_TOP + 0.05, tolerance)
+    chosen = grasp_candidates(orange, "right", {"orange": orange, "distractor": block}, TABLE_TOP + 0.05, tolerance)[0]
     assert hand_clearance(chosen, [block]) >= tolerance
     assert float(chosen.rotation[:, 2] @ natural.rotation[:, 2]) < np.cos(np.radians(5.0))
 
@@ -358,7 +358,7 @@ def test_footprints_follow_the_seen_outline_a_pans_handle_and_a_boards_faces() -
     """Watch-and-act seed 7,000,000: an egg 15 cm from a pan's rim, its handle pointing away, was
     refused (every left hand approach swept through the circle round the pan's corners). The
     footprint is the body's circle and the handle's box; a long box's is its rectangle."""
-    from v2c_executor.primitives import BOX_MARGIN, FOOTPRINT_MARGIN, best_grasp, footprint_distance
+    from v2c_executor.primitives import BOX_MARGIN, FOOTPRINT_MARGIN, footprint_distance, grasp_candidates
 
     body = np.array([0.60, 0.32, TABLE_TOP + 0.03])
     contain = PartFrame(
@@ -374,7 +374,7 @@ def test_footprints_follow_the_seen_outline_a_pans_handle_and_a_boards_faces() -
     # the old circle through the seen extents' corners put the near side's point 6.7 cm inside
     assert float(np.linalg.norm(beside[0] - pan.position[:2])) < 0.5 * np.hypot(0.46, 0.26)
     egg = _round("egg", (0.52, 0.06), 0.023, 0.046, [], 2)
-    g = best_grasp(egg, "left", {"egg": egg, "pan": pan}, TABLE_TOP + 0.05, -0.02)
+    g = grasp_candidates(egg, "left", {"egg": egg, "pan": pan}, TABLE_TOP + 0.05, -0.02)[0]
     assert np.linalg.norm(g.translation[:2] - egg.position[:2]) == pytest.approx(0.023, abs=1e-6)
     # a cutting board, 34 x 21 cm, turned 30 degrees: 5 cm off its long face, and off its corner
     yaw = pin.exp3(np.array([0.0, 0.0, np.radians(30.0)]))
@@ -443,20 +443,20 @@ def test_a_side_grasp_closes_higher_to_pass_over_a_low_neighbour_but_not_over_a_
     """Pour seed 4009: the palm, just inside a butter box's footprint, came down on its top. The
     grasp now closes just high enough for the hand to pass over a low neighbour; a tall one
     cannot be passed over, so the grasp stays at the grasp region's height."""
-    from v2c_executor.primitives import GRASP_RAISE, LOWEST_FINGER, best_grasp, hand_clearance
+    from v2c_executor.primitives import GRASP_RAISE, LOWEST_FINGER, grasp_candidates, hand_clearance
 
     glass = _round("glass", (0.5, 0.0), 0.036, 0.13, [], 2)
-    alone = best_grasp(glass, "right", {"glass": glass}, TABLE_TOP + 0.05)
+    alone = grasp_candidates(glass, "right", {"glass": glass}, TABLE_TOP + 0.05)[0]
     behind = alone.translation - 0.1 * alone.rotation[:, 2]  # under the pre-grasp pose
     low = detected("butter box", (float(behind[0]), float(behind[1])), (0.06, 0.06, 0.05), 3, "")
     assert hand_clearance(alone, [low]) < 0.0  # in the way at the glass's grasp height
-    raised = best_grasp(glass, "right", {"glass": glass, "butter box": low}, TABLE_TOP + 0.05, -0.02)
+    raised = grasp_candidates(glass, "right", {"glass": glass, "butter box": low}, TABLE_TOP + 0.05, -0.02)[0]
     over = TABLE_TOP + 0.05 + LOWEST_FINGER
     assert raised.translation[2] == pytest.approx(over, abs=2e-3)
     assert alone.translation[2] < raised.translation[2] <= alone.translation[2] + GRASP_RAISE
     assert hand_clearance(raised, [low]) == np.inf  # the box is below the hand now
     tall = detected("bottle", (float(behind[0]), float(behind[1])), (0.06, 0.06, 0.25), 3, "")
-    kept = best_grasp(glass, "right", {"glass": glass, "bottle": tall}, TABLE_TOP + 0.05, -np.inf)
+    kept = grasp_candidates(glass, "right", {"glass": glass, "bottle": tall}, TABLE_TOP + 0.05, -np.inf)[0]
     assert kept.translation[2] == pytest.approx(alone.translation[2])
 
 
@@ -593,17 +593,17 @@ def pin_rotz(angle: float) -> np.ndarray:
 def test_a_turned_box_is_taken_by_whichever_face_near_the_hands_way_is_clear() -> None:
     """A box turned 20° offers the right hand two faces within the approach turn; a neighbour
     behind the preferred one's palm makes the grasp take the other, clearer one."""
-    from v2c_executor.primitives import best_grasp, grasp_approaches, hand_clearance
+    from v2c_executor.primitives import grasp_approaches, grasp_candidates, hand_clearance
 
     rot = pin_rotz(np.radians(20.0))
     centre = np.array([0.5, -0.1, TABLE_TOP + 0.1])
     box = DetectedObject(2, "milk box", "box", centre, rot, np.array([0.07, 0.07, 0.2]), 1.0, 900)
     faces = grasp_approaches(box, "right")
     assert len(faces) == 2
-    alone = best_grasp(box, "right", {"milk box": box}, TABLE_TOP + 0.05)
+    alone = grasp_candidates(box, "right", {"milk box": box}, TABLE_TOP + 0.05)[0]
     behind = alone.translation - 0.08 * alone.rotation[:, 2]
     blocker = detected("cup", (float(behind[0]), float(behind[1])), (0.06, 0.06, 0.1), 3, "")
-    chosen = best_grasp(box, "right", {"milk box": box, "cup": blocker}, TABLE_TOP + 0.05)
+    chosen = grasp_candidates(box, "right", {"milk box": box, "cup": blocker}, TABLE_TOP + 0.05)[0]
     assert hand_clearance(chosen, [blocker]) > hand_clearance(alone, [blocker]) + 0.01
     assert abs(float(chosen.rotation[:, 2] @ alone.rotation[:, 2])) < 1e-6  # the perpendicular face
 

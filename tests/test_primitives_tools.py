@@ -10,7 +10,7 @@ from test_primitives import CONFIG, FAST, TABLE_TOP, detected
 
 from robot_description.catalog import HOLDER_SLOT, UTENSIL_HOLDER
 from v2c_executor.executor import Executor, KinematicPlant
-from v2c_executor.primitives import PINCH_POINT, best_grasp, edge_drop, pinched, tool_tip
+from v2c_executor.primitives import PINCH_POINT, edge_drop, grasp_candidates, pinched, tool_tip
 from v2c_executor.robots import default_spec
 from v2c_executor.wbc.model import KinematicModel
 from v2c_vision.core import DetectedObject, PartFrame
@@ -50,7 +50,7 @@ def test_a_standing_tools_handle_is_pinched_and_its_hidden_tip_found() -> None:
     egg = DetectedObject(6, "egg", "sphere", knife.position, UP, np.array([0.039, 0.039, 0.041]), 1.0, 900, knife.parts)
     assert not pinched(egg), "a small round object standing with a grasp region is taken with a side grasp"
     for side, down in (("right", -1.0), ("left", 1.0)):
-        g = best_grasp(knife, side, {"knife": knife, **seen}, floor=TABLE_TOP + 0.05)
+        g = grasp_candidates(knife, side, {"knife": knife, **seen}, floor=TABLE_TOP + 0.05)[0]
         assert g.rotation[2, 1] == pytest.approx(down), "flexion axis along the handle"
         assert abs(g.rotation[2, 2]) < 1e-9, "palm facing it horizontally"
         pinch = g.act(PINCH_POINT)

@@ -662,17 +662,6 @@ def path_blocker_top(
     return worst
 
 
-def best_grasp(
-    obj: DetectedObject,
-    side: str,
-    objects: Mapping[str, DetectedObject],
-    floor: float,
-    min_clearance: float = -np.inf,
-) -> pin.SE3:
-    """The first of :func:`grasp_candidates`."""
-    return grasp_candidates(obj, side, objects, floor, min_clearance)[0]
-
-
 def grasp_candidates(
     obj: DetectedObject,
     side: str,
