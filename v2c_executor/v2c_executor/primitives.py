@@ -72,9 +72,10 @@ class PrimitiveConfig:
             last stroke (m): it saws across the top (rigid fruit cannot be cut through in the
             simulation; pressed deeper, it slides away from under the blade).
         push_distance: how far ``push`` moves the object (m).
-        approach_retries: how many times a one-handed reach (take) whose hand stops short of a pose
-            on its way to the grasp tries again from where it stopped, with the best other side
-            grasp approach at least ``retry_turn`` (rad) away from every approach that stopped.
+        approach_retries: how many times a one-handed reach (or take) whose hand stops short of a
+            pose on its way to the grasp, or of the grasp, tries again from where it stopped
+            (:meth:`Reach.recover`).
+        retry_turn: least angle (rad) between a retried approach and every approach that stopped.
         min_clearance: least clearance (m; negative: overlap) between the region a hand sweeps on
             its best approach (:data:`HAND_FOOTPRINT`, drawn with a margin) and the other objects'
             footprints (:func:`footprint_distance`) for a grasp to be tried; below it the primitive
