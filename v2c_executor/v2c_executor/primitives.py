@@ -1344,7 +1344,7 @@ class Cut(_ToolUse):
     ``cut_strokes`` strokes of ±``cut_stroke`` (less on a small fruit) along the blade (its
     horizontal width as perceived) with that edge sinking to ``cut_depth`` below the top, back
     up. With the tip's centre on the top and 5 mm in, a blade's corner (6° down across its
-    width) pressed into an orange at up to 140 N and pushed it 4.5 cm along the stroke, off the
+    width) pressed into an orange at up to 140 N and pushed it 4.1 cm along one stroke (5.5 cm in all), off the
     blade's path (cut, left hand, seed 4003)."""
 
     name = "cut"
