@@ -196,6 +196,51 @@ def test_sim_plant_takes_hold_when_pinched_and_lets_go_as_the_hand_opens(touchin
     assert s.object_height() < z_held - 0.2
 
 
+def _pressure_and_mass_centres(s: Setup) -> tuple[np.ndarray, np.ndarray]:
+    """World (x, y) of the centre of pressure under the robot's soles and of the centre of mass
+    of the robot and the cylinder (m)."""
+    c, body = s.world.client, s.plant.body
+    force, moment = 0.0, np.zeros(2)
+    for cp in pb.getContactPoints(bodyA=body, physicsClientId=c):
+        if cp[2] not in (body, s.obj):  # the floor
+            force += cp[9]
+            moment += cp[9] * np.asarray(cp[5][:2])
+    masses = [
+        (
+            pb.getDynamicsInfo(body, -1, physicsClientId=c)[0],
+            pb.getBasePositionAndOrientation(body, physicsClientId=c)[0],
+        )
+    ]
+    masses += [
+        (pb.getDynamicsInfo(body, k, physicsClientId=c)[0], pb.getLinkState(body, k, physicsClientId=c)[0])
+        for k in range(pb.getNumJoints(body, physicsClientId=c))
+    ]
+    masses.append((0.3, pb.getBasePositionAndOrientation(s.obj, physicsClientId=c)[0]))
+    total = sum(m for m, _ in masses)
+    return moment / force, sum(m * np.asarray(p[:2]) for m, p in masses) / total
+
+
+def test_a_held_object_is_not_squeezed_and_the_soles_carry_the_robot_under_its_centre_of_mass(touching: Setup) -> None:
+    """Once the plant attaches what the fingers pinch they stay where they touched it: closing on
+    to the 0.9 synergy against the constraint, they squeezed this cylinder at 233 N (a cup in a
+    pour at 540 N, where PyBullet turned the squeeze into a wrench on the robot that moved the
+    soles' centre of pressure 11 cm behind the centre of mass, and the robot tipped over on its
+    heels: ``test_a_pour_with_the_arm_far_out_keeps_the_robot_on_its_feet``). Held, the robot
+    standing still stands on the soles under its centre of mass."""
+    s = touching
+    plant = SimPlant(s.plant, KinematicModel(default_spec()))
+    q = plant.configuration()
+    ramp = [t**3 * (10 - 15 * t + 6 * t * t) for t in np.linspace(0.0, 1.0, 301)[1:]]
+    for k in [*ramp, *[1.0] * 500]:  # close over 0.6 s, then hold 1 s, the robot holding its posture
+        plant.command(q, {"right": 0.9 * k})
+        plant.advance(0.002)
+    assert plant.grasps.held("right") == s.obj
+    squeeze = sum(c.force for c in plant.grasps.finger_contacts("right", s.obj))
+    pressure, mass = _pressure_and_mass_centres(s)
+    assert np.linalg.norm(pressure - mass) < 0.01, (pressure, mass, squeeze)
+    assert squeeze < 20.0
+
+
 @pytest.mark.parametrize("handle", [(0.014, 0.008), (0.022, 0.018)], ids=["spoon", "knife"])
 def test_a_thin_handle_at_the_pinch_point_is_pinched_between_thumb_and_fingers(handle: tuple[float, float]) -> None:
     """A spoon's or knife's handle (width × thickness, m; floating, gravity off) along the right

@@ -6,8 +6,14 @@ plant's finger servos. The hand closes physically: an object between the fingers
 of their synergy targets, as on a SoftHand. As soon as a closing hand's fingers press on an object
 from opposing sides (palm or thumb against a finger, :class:`v2c_sim.grasp.Grasps`), the object
 is fixed to the palm at its relative pose then; waiting for the fingers to stall lets the soft
-contacts squeeze a round object out of the hand first. The constraint is removed when the hand
-opens: once an opening hand no longer pinches the object (or is below ``closing``), so the
+contacts squeeze a round object out of the hand first. From then on the fingers stay where they
+touched it (their targets are their positions at that moment) until the hand opens: closing on
+against an object the constraint holds, they squeezed it at up to 540 N, and PyBullet turned the
+fight between the squeezing contacts and the constraint into a wrench on the robot that no body
+applied: the centre of pressure under the soles moved 13 cm behind the centre of mass the moment
+the squeeze built up (pour, right hand, seed 4046), and in the pour's tilt, with the arm far
+out, the robot tipped over backwards on its heels (4015, 4046 right; 4041, 4045 left). The
+constraint is removed when the hand opens: once an opening hand no longer pinches the object (or is below ``closing``), so the
 fingers' contact forces have eased off and do not fling it. A hand feels a grasp while it holds
 an object that way.
 """
@@ -16,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from robot_description import humanoid as H
 from v2c_executor.wbc.model import KinematicModel
 from v2c_sim.grasp import Grasps
 
@@ -37,6 +44,7 @@ class SimPlant:
         self.grasps = Grasps(plant)
         self.synergy: dict[str, float] = {}
         self._opening: set[str] = set()
+        self._holding: dict[str, dict[str, float]] = {}  # side → finger targets while it holds
         names = plant.joint_names
         self._q_index = np.concatenate([np.arange(7), 7 + np.array([names.index(n) for n in robot.joint_names])])
         self._step = plant.world.config.time_step
@@ -56,7 +64,10 @@ class SimPlant:
                 self._opening.add(side)
             elif s > self.synergy.get(side, 0.0):
                 self._opening.discard(side)
-            self.plant.set_hand(side, s)
+            if side in self._holding and side not in self._opening:
+                self.plant.set_joint_position_targets(self._holding[side])
+            else:
+                self.plant.set_hand(side, s)
         self.synergy.update(synergy)
 
     def advance(self, dt: float) -> None:
@@ -66,6 +77,8 @@ class SimPlant:
             if body is None and s >= self.closing and side not in self._opening:
                 for other in self.grasps.touching(side):
                     if self.grasps.attach(side, other)[0]:
+                        self._holding[side] = self._fingers(side)
+                        self.plant.set_joint_position_targets(self._holding[side])
                         break
             elif (
                 body is not None
@@ -73,6 +86,12 @@ class SimPlant:
                 and (s < self.closing or not self.grasps.opposing_contact(side, body))
             ):
                 self.grasps.detach(side)
+                self._holding.pop(side, None)
+
+    def _fingers(self, side: str) -> dict[str, float]:
+        """The hand's finger joint positions now (rad), by joint name."""
+        names, q = self.plant.joint_names, self.plant.joint_state().positions
+        return {n: float(q[names.index(n)]) for n in H.hand_synergy(side, 0.0)}
 
     def grasped(self, side: str) -> bool:
         return self.grasps.held(side) is not None
