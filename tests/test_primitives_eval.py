@@ -40,10 +40,12 @@ def test_a_command_refused_as_it_is_submitted_fails_the_episode_with_its_reason(
 
 
 def test_a_pour_with_the_arm_far_out_keeps_the_robot_on_its_feet() -> None:
-    """Seed 4046, right hand: a cup taken and poured into the pan, the arm reaching far out. While the fingers squeezed the held cup against the grasp constraint, the soles'
-    centre of pressure sat 11 cm behind the centre of mass, reached the heels in the tilt, and the
-    robot fell over backwards (or, with the arm's servos at half effort, stopped 8.7 cm short
-    over the pan). Holding the fingers where they touched the cup, it pours all of it."""
+    """Seed 4046, right hand: a cup taken and poured into the pan, the arm reaching far out. While
+    the fingers squeezed the held cup against the grasp constraint, the soles' centre of pressure
+    sat 11 cm behind the centre of mass; the hand stopped 8.7 cm short over the pan (given 70 % of
+    their effort, the arm's servos held it up, the centre of pressure reached the heels in the
+    tilt and the robot fell over backwards). Holding the fingers where they touched the cup, it
+    pours all of it."""
     from v2c_executor.evaluate import run_episode
 
     ep = run_episode("pour", "righthand", 4046, 30.0)

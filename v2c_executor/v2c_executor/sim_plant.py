@@ -12,9 +12,9 @@ against an object the constraint holds, they squeezed it at up to 540 N, and PyB
 fight between the squeezing contacts and the constraint into a wrench on the robot that no body
 applied: the centre of pressure under the soles moved 13 cm behind the centre of mass the moment
 the squeeze built up (pour, right hand, seed 4046), and in the pour's tilt, with the arm far
-out, the robot tipped over backwards on its heels (4015, 4046 right; 4041, 4045 left). The
-constraint is removed when the hand opens: once an opening hand no longer pinches the object (or is below ``closing``), so the
-fingers' contact forces have eased off and do not fling it. A hand feels a grasp while it holds
+out, the robot tipped over backwards on its heels (pour right 4015, left 4041). The constraint
+is removed when the hand opens: once an opening hand no longer pinches the object (or is below
+``closing``), so the fingers' contact forces have eased off and do not fling it. A hand feels a grasp while it holds
 an object that way.
 """
 
