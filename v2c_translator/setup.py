@@ -33,6 +33,7 @@ setup(
             "v2c-features = v2c_translator.features:main",
             "v2c-train = v2c_translator.train:main",
             "v2c-ensemble = v2c_translator.train:ensemble_main",
+            "v2c-hand-tune = v2c_translator.hand_tune:main",
             "v2c-translate = v2c_translator.translate_cli:main",
             "v2c-dataset = v2c_translator.dataset.cli:main",
         ]

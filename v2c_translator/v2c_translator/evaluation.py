@@ -183,7 +183,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         translators = [Translator.load(d) for d in args.model]
         if not args.dataset.is_dir():
             raise FileNotFoundError(f"{args.dataset}: no such dataset folder")
-        extractors: dict[str, FeatureExtractor] = {}
+        extractors: dict[tuple[str, str], FeatureExtractor] = {}
         results: dict[str, dict[str, dict]] = {}
         md = [f"# Translation results (beam {args.beam})\n"]
         for entry in splits:
@@ -193,7 +193,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             split = test_key(entry)  # the table's and the JSON's name: SPLIT or <ROOT name>:SPLIT
             rows, first = [], None
             for d, tr in zip(args.model, translators, strict=True):
-                ext = extractors.setdefault(tr.extractor_name, FeatureExtractor(tr.extractor_name))
+                ext = extractors.setdefault((tr.extractor_name, str(tr.hand_net)), tr.extractor)
                 fs = cache_split(Path(root), name, ext, n_frames=tr.n_frames)
                 hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks, beam=args.beam)]
                 m = score(fs.clip_ids, fs.commands, hyps)

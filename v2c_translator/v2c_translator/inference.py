@@ -36,6 +36,8 @@ from v2c_translator.models import Captioner, Ensemble, ModelConfig, beam_decode,
 FORMAT = "v2c-translator/1"
 CONFIG, VOCAB, WEIGHTS, METRICS = "config.json", "vocab.json", "model.pt", "metrics.json"
 ENSEMBLE_WEIGHTS = "model-{}.pt"
+HAND_NET = "hand_net.pt"
+"""The tuned hand network (``v2c-hand-tune``) of a model on a ``-handtuned`` extractor."""
 """An ensemble member's weights file (its index in ``config.json``'s ``"members"``)."""
 
 
@@ -124,8 +126,13 @@ def save_ensemble(model_dir: str | Path, runs: Sequence[str | Path], metrics: di
             raise ModelLoadError(f"{r}: already an ensemble")
         if c["extractor"] != first["extractor"] or v != vocab:
             raise ModelLoadError(f"{r}: another extractor or vocabulary than {runs[0]}'s")
+    tuned = EXTRACTORS[first["extractor"]].tuned
+    if tuned and len({_hand_net(r).read_bytes() for r in runs}) != 1:
+        raise ModelLoadError(f"the members' {HAND_NET} files differ: an ensemble shares one tuned hand network")
     out = Path(model_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if tuned:
+        shutil.copyfile(_hand_net(runs[0]), out / HAND_NET)
     members = []
     for i, (r, (_, _, c)) in enumerate(zip(runs, loaded, strict=True)):
         shutil.copyfile(Path(r) / WEIGHTS, out / ENSEMBLE_WEIGHTS.format(i))
@@ -138,6 +145,18 @@ def save_ensemble(model_dir: str | Path, runs: Sequence[str | Path], metrics: di
     vocab.save(out / VOCAB)
     (out / METRICS).write_text(json.dumps(metrics or {}, indent=2) + "\n")
     return out
+
+
+def _hand_net(model_dir: str | Path) -> Path:
+    """A ``-handtuned`` model folder's tuned hand network file.
+
+    Raises:
+        ModelLoadError: the folder has none.
+    """
+    path = Path(model_dir) / HAND_NET
+    if not path.is_file():
+        raise ModelLoadError(f"{model_dir}: missing {HAND_NET} (its extractor runs a tuned hand network)")
+    return path
 
 
 def weights_files(model_dir: str | Path) -> list[Path]:
@@ -236,6 +255,7 @@ class Translator:
         extractor_name: the CNN the model was trained on.
         n_frames: frames per clip the model reads (30 by default).
         feature_dim: per-frame feature width (1280).
+        hand_net: the tuned hand network file of a ``-handtuned`` extractor, else ``None``.
     """
 
     def __init__(
@@ -245,6 +265,7 @@ class Translator:
         config: dict,
         device: str = "cpu",
         runtime: str | None = None,
+        hand_net: Path | None = None,
     ):
         self.model = model.eval()
         self.vocab = vocab
@@ -254,6 +275,7 @@ class Translator:
         self.extractor_name: str = config["extractor"]
         self.n_frames: int = model.cfg.n_frames
         self.feature_dim: int = model.cfg.feature_dim
+        self.hand_net = hand_net
 
     @classmethod
     def load(cls, model_dir: str | Path, device: str = "cpu", runtime: str | None = None) -> Translator:
@@ -264,7 +286,8 @@ class Translator:
             ModelLoadError: missing folder or file, malformed config, corrupt weights, vocabulary mismatch.
         """
         model, vocab, config = load_captioner(model_dir, device)
-        return cls(model, vocab, config, device, runtime)
+        hand_net = _hand_net(model_dir) if EXTRACTORS[config["extractor"]].tuned else None
+        return cls(model, vocab, config, device, runtime, hand_net)
 
     @classmethod
     def create_untrained(
@@ -299,8 +322,8 @@ class Translator:
 
     @cached_property
     def extractor(self) -> FeatureExtractor:
-        """The pretrained CNN (loaded on first use)."""
-        return FeatureExtractor(self.extractor_name, device=self.device, runtime=self.runtime)
+        """The CNN (loaded on first use): pretrained, with the model's tuned hand network if it has one."""
+        return FeatureExtractor(self.extractor_name, device=self.device, runtime=self.runtime, hand_net=self.hand_net)
 
     def extract(self, frames: np.ndarray, boxes: np.ndarray | None = None) -> np.ndarray:
         """``(T, H, W, 3)`` uint8 RGB frames of any size → ``(T, feature_dim)`` float32 features (batched).

@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import shutil
 import sys
 import time
 from collections.abc import Sequence
@@ -50,6 +51,8 @@ class TrainConfig:
         grad_clip: gradient-norm clip (0: off).
         seed: seeds parameters, batching order and everything else.
         threads: torch CPU threads.
+        hand_net: the tuned hand network file (``v2c-hand-tune``) of a ``-handtuned`` extractor
+            (copied into the run folder); empty for the others.
     """
 
     dataset: str
@@ -74,10 +77,15 @@ class TrainConfig:
     grad_clip: float = 5.0
     seed: int = 0
     threads: int = 1
+    hand_net: str = ""
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS or self.rnn not in RNNS or self.extractor not in EXTRACTORS:
             raise ValueError(f"bad arch/rnn/extractor: {self.arch!r} {self.rnn!r} {self.extractor!r}")
+        if EXTRACTORS[self.extractor].tuned != bool(self.hand_net):
+            raise ValueError(
+                f"extractor {self.extractor!r} and hand_net {self.hand_net!r}: a -handtuned extractor needs one, the others none"
+            )
         if min(self.lr, self.batch_size, self.max_epochs, self.patience, self.threads) <= 0:
             raise ValueError("lr, batch_size, max_epochs, patience and threads must be positive")
 
@@ -226,11 +234,11 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
         The metrics written to ``metrics.json``.
     """
     from v2c_translator.features import FeatureExtractor, cache_split
-    from v2c_translator.inference import save_model
+    from v2c_translator.inference import HAND_NET, save_model
 
     torch.set_num_threads(cfg.threads)
     seed_everything(cfg.seed)
-    ext = FeatureExtractor(cfg.extractor)
+    ext = FeatureExtractor(cfg.extractor, hand_net=cfg.hand_net or None)
     sources = {s: (cfg.dataset, s) for s in (cfg.train_split, cfg.val_split)}
     sources |= {test_key(t): split_source(cfg.dataset, t) for t in cfg.test_splits}
     splits = {k: cache_split(root, s, ext, cfg.n_frames, progress=progress) for k, (root, s) in sources.items()}
@@ -247,6 +255,8 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     out = Path(cfg.out)
     extra = {"train": asdict(cfg), "dataset": _dataset_info(Path(cfg.dataset)), "seed": cfg.seed, "trained": True}
     save_model(out, model, vocab, cfg.extractor, extra=extra)
+    if cfg.hand_net:
+        shutil.copyfile(cfg.hand_net, out / HAND_NET)
     metrics: dict = {"best_epoch": best, "epochs": len(history), "history": [asdict(h) for h in history]}
     metrics |= score_splits(out, splits, cfg.val_split, [test_key(t) for t in cfg.test_splits])
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
@@ -293,7 +303,7 @@ def ensemble_main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     args = p.parse_args(argv)
     from v2c_translator.features import FeatureExtractor, cache_split
-    from v2c_translator.inference import ModelLoadError, save_ensemble
+    from v2c_translator.inference import HAND_NET, ModelLoadError, save_ensemble
 
     torch.set_num_threads(args.threads)
     try:
@@ -304,7 +314,7 @@ def ensemble_main(argv: Sequence[str] | None = None) -> int:
             **(first | {"val_split": args.val_split, "test_splits": tuple(args.test_splits or first["test_splits"])})
         )
         out = save_ensemble(args.out, args.runs)
-        ext = FeatureExtractor(cfg.extractor)
+        ext = FeatureExtractor(cfg.extractor, hand_net=out / HAND_NET if cfg.hand_net else None)
         sources = {cfg.val_split: (cfg.dataset, cfg.val_split)}
         sources |= {test_key(t): split_source(cfg.dataset, t) for t in cfg.test_splits}
         splits = {k: cache_split(r, s, ext, cfg.n_frames, progress=not args.quiet) for k, (r, s) in sources.items()}
@@ -399,6 +409,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                     )
                 data = data["members"][args.member]
             values = dict(data.get("train", data))
+            from v2c_translator.inference import HAND_NET
+
+            kept = args.config.parent / HAND_NET  # a model folder carries the tuned hand network it was trained with
+            if values.get("hand_net") and not Path(values["hand_net"]).is_file() and kept.is_file():
+                values["hand_net"] = str(kept)
         values |= {
             f.name: getattr(args, f.name) for f in dataclasses.fields(TrainConfig) if getattr(args, f.name) is not None
         }

@@ -1,0 +1,127 @@
+"""The object-tuned hand window: v2c-hand-tune on a tiny corpus, the tuned network spliced into the
+pretrained one, the -handtuned extractor, and a model trained on it carrying its network."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+import torch
+
+from v2c_common.annotations import Annotation, write_annotations
+from v2c_translator import hand_tune, train
+from v2c_translator.features import FeatureExtractor, load_backbone
+from v2c_translator.inference import HAND_NET, ModelLoadError, Translator
+
+COMMANDS = ["righthand take cup", "lefthand take milk box", "righthand pour milk box to cup", "garbage"]
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    """4 clips (frames folders of 8 frames, 64×80 px) with a square moving across each, distinct
+    colours per clip; the same clips in train, val and test."""
+    root = tmp_path_factory.mktemp("tiny_hand")
+    recs = []
+    for i, cmd in enumerate(COMMANDS):
+        vid = root / "videos" / f"P01_cam01_P01_h{i}"
+        vid.mkdir(parents=True)
+        for j in range(8):
+            img = np.zeros((64, 80, 3), np.uint8)
+            img[..., i % 3] = 60 + 40 * i
+            img[30:50, 6 + 8 * j : 22 + 8 * j] = (60 * i % 256, 255 - 50 * i, 120 + 30 * i)
+            cv2.imwrite(str(vid / f"{j:06d}.png"), img)
+        recs.append(Annotation(f"P01_cam01_P01_h{i}_1", 0, 7, cmd))
+    for split in ("train", "val", "test"):
+        write_annotations(root / f"{split}.txt", recs)
+    return root
+
+
+def test_object_label() -> None:
+    assert hand_tune.object_label("righthand pour milk box to cup") == "milk box"
+    assert hand_tune.object_label("garbage") == "garbage"
+
+
+def _untuned_file(path, frozen_blocks: int = 11) -> None:
+    """A tuned-network file whose tuned part is still the pretrained one."""
+    net = hand_tune._pretrained("efficientnet-lite0")
+    tail = hand_tune.HandTail(net, frozen_blocks).state_dict()
+    cfg = {"backbone": "efficientnet-lite0", "frozen_blocks": frozen_blocks}
+    torch.save({"format": hand_tune.FORMAT, "config": cfg, "tail": tail}, path)
+
+
+def test_spliced_network_is_the_pretrained_one_when_nothing_was_tuned(tmp_path) -> None:
+    _untuned_file(tmp_path / "same.pt")
+    spliced, pretrained = (
+        hand_tune.load_hand_net(tmp_path / "same.pt", "efficientnet-lite0"),
+        load_backbone("efficientnet-lite0"),
+    )
+    x = torch.randn(2, 3, 128, 128)
+    with torch.inference_mode():
+        assert torch.allclose(spliced.extract_features(x), pretrained.extract_features(x), atol=1e-4)
+    frames = np.random.default_rng(0).integers(0, 255, (3, 120, 160, 3), dtype=np.uint8)
+    tuned = FeatureExtractor("efficientnet-lite0-grid3-handtuned", runtime="torch", hand_net=tmp_path / "same.pt")
+    plain = FeatureExtractor("efficientnet-lite0-grid3-hand", runtime="torch")
+    assert np.allclose(tuned(frames), plain(frames), atol=1e-3)
+    assert tuned.cache_name.startswith("efficientnet-lite0-grid3-handtuned-") and plain.cache_name == plain.name
+
+
+def test_hand_net_errors(tmp_path) -> None:
+    with pytest.raises(ValueError, match="needs a tuned hand network"):
+        FeatureExtractor("efficientnet-lite0-grid3-handtuned")
+    with pytest.raises(ValueError, match="takes no tuned hand network"):
+        FeatureExtractor("efficientnet-lite0-grid3-hand", hand_net=tmp_path / "x.pt")
+    with pytest.raises(hand_tune.HandNetError, match="no such tuned hand network"):
+        hand_tune.load_hand_net(tmp_path / "missing.pt", "efficientnet-lite0")
+    _untuned_file(tmp_path / "lite0.pt")
+    with pytest.raises(hand_tune.HandNetError, match="tuned on efficientnet-lite0, not efficientnet-lite1"):
+        hand_tune.load_hand_net(tmp_path / "lite0.pt", "efficientnet-lite1")
+    (tmp_path / "junk.pt").write_bytes(b"not a torch file")
+    with pytest.raises(hand_tune.HandNetError, match="corrupt or incompatible"):
+        hand_tune.load_hand_net(tmp_path / "junk.pt", "efficientnet-lite0")
+    with pytest.raises(ValueError, match="a -handtuned extractor needs one"):
+        train.TrainConfig(dataset="d", out="o", extractor="efficientnet-lite0-grid3-handtuned")
+
+
+def test_hand_tune_then_train_and_translate(tiny_dataset, tmp_path, monkeypatch, capsys) -> None:
+    monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
+    net = tmp_path / "hand.pt"
+    argv = [str(tiny_dataset), "--out", str(net), "--n-frames", "4", "--frames", "3", "--batch-size", "2",
+            "--max-epochs", "3", "--patience", "3", "--lr", "0.001", "--head-lr", "0.01", "--seed", "3", "--quiet"]  # fmt: skip
+    assert hand_tune.main(argv) == 0
+    out = capsys.readouterr().out
+    assert f"tuned hand network: {net}" in out
+    record = torch.load(net, weights_only=True)
+    assert record["classes"] == sorted({"cup", "milk box", "garbage"})
+    assert 1 <= record["best_epoch"] <= len(record["history"]) <= 3
+    assert 0.0 <= record["val_object_acc"] <= 1.0 and record["config"]["seed"] == 3
+    assert all(v.dtype == torch.float16 for v in record["tail"].values() if v.is_floating_point())
+    # tuning changed the network: the hand cell differs from the pretrained one's, the grid does not
+    frames = np.random.default_rng(1).integers(0, 255, (2, 64, 80, 3), dtype=np.uint8)
+    tuned = FeatureExtractor("efficientnet-lite0-grid3-handtuned", hand_net=net)(frames).reshape(2, 1280, 10)
+    plain = FeatureExtractor("efficientnet-lite0-grid3-hand")(frames).reshape(2, 1280, 10)
+    assert np.allclose(tuned[..., :9], plain[..., :9], atol=1e-4)
+    assert not np.allclose(tuned[..., 9], plain[..., 9], atol=1e-2)
+    # the same seed tunes the same network
+    assert hand_tune.main([*argv[:2], str(tmp_path / "again.pt"), *argv[3:]]) == 0
+    again = torch.load(tmp_path / "again.pt", weights_only=True)
+    assert all(torch.equal(again["tail"][k], v) for k, v in record["tail"].items())
+
+    run = tmp_path / "run"
+    args = ["--dataset", str(tiny_dataset), "--out", str(run), "--arch", "attention", "--rnn", "gru",
+            "--extractor", "efficientnet-lite0-grid3-handtuned", "--hand-net", str(net), "--n-frames", "4",
+            "--hidden", "32", "--embed", "16", "--lr", "0.02", "--batch-size", "2", "--max-epochs", "20",
+            "--patience", "20", "--seed", "7", "--quiet"]  # fmt: skip
+    assert train.main(args) == 0
+    capsys.readouterr()
+    assert (run / HAND_NET).read_bytes() == net.read_bytes()
+    assert json.loads((run / "metrics.json").read_text())["test"]["exact_match"] == 1.0
+    assert any(
+        p.name.startswith("efficientnet-lite0-grid3-handtuned-") for p in (tmp_path / "cache" / "features").iterdir()
+    )
+    tr = Translator.load(run)
+    assert tr.hand_net == run / HAND_NET
+    (run / HAND_NET).unlink()
+    with pytest.raises(ModelLoadError, match=f"missing {HAND_NET}"):
+        Translator.load(run)
