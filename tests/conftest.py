@@ -1,14 +1,16 @@
 """Shared test fixtures: a fresh ROS domain per test, localhost-only discovery, the Fast DDS
-profile, and package executables started the way `ros2 run` resolves them."""
+profile, and package executables started the way `ros2 run` resolves them; a tiny frames corpus
+builder for the translator tests."""
 
 from __future__ import annotations
 
 import itertools
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
@@ -75,3 +77,31 @@ def iit_v2c_dev() -> Path:
     if not IIT_V2C_DEV.exists():
         pytest.fail(f"{IIT_V2C_DEV} is missing: the shared IIT-V2C annotations are part of the test setup")
     return IIT_V2C_DEV
+
+
+def _frames_corpus(
+    root: Path, commands: Sequence[str], tag: str, n_frames: int, frame: Callable[[int, int], np.ndarray]
+) -> Path:
+    """Write one frames-folder video per command (``videos/P01_cam01_P01_<tag><i>/NNNNNN.png``,
+    frame j of video i drawn by ``frame(i, j)``, BGR uint8) and the same clips, one per video and
+    labelled with its command, as the train, val and test splits. Returns ``root``."""
+    import cv2
+
+    from v2c_common.annotations import Annotation, write_annotations
+
+    recs = []
+    for i, cmd in enumerate(commands):
+        vid = root / "videos" / f"P01_cam01_P01_{tag}{i}"
+        vid.mkdir(parents=True)
+        for j in range(n_frames):
+            cv2.imwrite(str(vid / f"{j:06d}.png"), frame(i, j))
+        recs.append(Annotation(f"{vid.name}_1", 0, n_frames - 1, cmd))
+    for split in ("train", "val", "test"):
+        write_annotations(root / f"{split}.txt", recs)
+    return root
+
+
+@pytest.fixture(scope="session")
+def frames_corpus() -> Callable[..., Path]:
+    """The tiny frames-corpus builder: ``frames_corpus(root, commands, tag, n_frames, frame)``."""
+    return _frames_corpus

@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import json
 
-import cv2
 import numpy as np
 import pytest
 import torch
 
-from v2c_common.annotations import Annotation, write_annotations
 from v2c_translator import hand_tune, train
 from v2c_translator.features import FeatureExtractor, load_backbone
 from v2c_translator.inference import HAND_NET, ModelLoadError, Translator
@@ -19,23 +17,17 @@ COMMANDS = ["righthand take cup", "lefthand take milk box", "righthand pour milk
 
 
 @pytest.fixture(scope="module")
-def tiny_dataset(tmp_path_factory):
+def tiny_dataset(tmp_path_factory, frames_corpus):
     """4 clips (frames folders of 8 frames, 64×80 px) with a square moving across each, distinct
     colours per clip; the same clips in train, val and test."""
-    root = tmp_path_factory.mktemp("tiny_hand")
-    recs = []
-    for i, cmd in enumerate(COMMANDS):
-        vid = root / "videos" / f"P01_cam01_P01_h{i}"
-        vid.mkdir(parents=True)
-        for j in range(8):
-            img = np.zeros((64, 80, 3), np.uint8)
-            img[..., i % 3] = 60 + 40 * i
-            img[30:50, 6 + 8 * j : 22 + 8 * j] = (60 * i % 256, 255 - 50 * i, 120 + 30 * i)
-            cv2.imwrite(str(vid / f"{j:06d}.png"), img)
-        recs.append(Annotation(f"P01_cam01_P01_h{i}_1", 0, 7, cmd))
-    for split in ("train", "val", "test"):
-        write_annotations(root / f"{split}.txt", recs)
-    return root
+
+    def frame(i: int, j: int) -> np.ndarray:
+        img = np.zeros((64, 80, 3), np.uint8)
+        img[..., i % 3] = 60 + 40 * i
+        img[30:50, 6 + 8 * j : 22 + 8 * j] = (60 * i % 256, 255 - 50 * i, 120 + 30 * i)
+        return img
+
+    return frames_corpus(tmp_path_factory.mktemp("tiny_hand"), COMMANDS, "h", 8, frame)
 
 
 def test_object_label() -> None:

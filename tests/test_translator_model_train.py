@@ -16,22 +16,16 @@ COMMANDS = ["righthand take cup", "lefthand open fridge", "bothhand carry pan", 
 
 
 @pytest.fixture(scope="module")
-def tiny_dataset(tmp_path_factory):
+def tiny_dataset(tmp_path_factory, frames_corpus):
     """4 videos (frames folders) of 6 frames, each a distinct colour; the same clips in train/val/test."""
-    root = tmp_path_factory.mktemp("tiny_v2c")
-    recs = []
-    for i, cmd in enumerate(COMMANDS):
-        vid = root / "videos" / f"P01_cam01_P01_t{i}"
-        vid.mkdir(parents=True)
-        for j in range(6):
-            img = np.zeros((40, 56, 3), np.uint8)
-            img[..., i % 3] = 60 + 40 * i
-            img[:, 8 * j : 8 * j + 8] = 255
-            cv2.imwrite(str(vid / f"{j:06d}.png"), img)
-        recs.append(Annotation(f"P01_cam01_P01_t{i}_1", 0, 5, cmd))
-    for split in ("train", "val", "test"):
-        write_annotations(root / f"{split}.txt", recs)
-    return root
+
+    def frame(i: int, j: int) -> np.ndarray:
+        img = np.zeros((40, 56, 3), np.uint8)
+        img[..., i % 3] = 60 + 40 * i
+        img[:, 8 * j : 8 * j + 8] = 255
+        return img
+
+    return frames_corpus(tmp_path_factory.mktemp("tiny_v2c"), COMMANDS, "t", 6, frame)
 
 
 def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, monkeypatch, capsys) -> None:
