@@ -20,6 +20,7 @@ import numpy as np
 import torch
 
 from v2c_translator.features import EXTRACTORS, RUNTIMES, FeatureExtractor, load_backbone
+from v2c_translator.hand_tune import write_untuned
 from v2c_translator.inference import Translator
 from v2c_translator.translate_cli import default_model_dir
 
@@ -48,15 +49,19 @@ def main() -> None:
     print(
         "\n| extractor | input px | onnxruntime frames/s | torch frames/s | onnxruntime / torch |\n|---|---|---|---|---|"
     )
+    tmp = tempfile.TemporaryDirectory()
     for name, spec in EXTRACTORS.items():
         net = load_backbone(name)
+        # a -handtuned extractor runs a second network on the hand window; an untuned one costs the same
+        hand_net = write_untuned(Path(tmp.name) / f"{spec.backbone}.pt", spec.backbone) if spec.tuned else None
         rate = {}
         for runtime in RUNTIMES:  # the two runtimes alternate per extractor: the same machine noise for both
-            ext = FeatureExtractor(name, batch_size=30, net=net, runtime=runtime)
+            ext = FeatureExtractor(name, batch_size=30, net=net, runtime=runtime, hand_net=hand_net)
             rate[runtime] = 30 / _median_s(lambda e=ext: e(clip), args.repeats)
         size = f"{spec.image_size}" + (f" + {spec.hand} (hand)" if spec.hand else "")
         ort, pt = rate["onnxruntime"], rate["torch"]
         print(f"| {name} | {size} | {ort:.1f} | {pt:.1f} | {ort / pt:.2f} |")
+    tmp.cleanup()
 
     model_dir = args.model or default_model_dir()
     with tempfile.TemporaryDirectory() as tmp:

@@ -35,16 +35,8 @@ def test_object_label() -> None:
     assert hand_tune.object_label("garbage") == "garbage"
 
 
-def _untuned_file(path, frozen_blocks: int = 11) -> None:
-    """A tuned-network file whose tuned part is still the pretrained one."""
-    net = hand_tune._pretrained("efficientnet-lite0")
-    tail = hand_tune.HandTail(net, frozen_blocks).state_dict()
-    cfg = {"backbone": "efficientnet-lite0", "frozen_blocks": frozen_blocks}
-    torch.save({"format": hand_tune.FORMAT, "config": cfg, "tail": tail}, path)
-
-
 def test_spliced_network_is_the_pretrained_one_when_nothing_was_tuned(tmp_path) -> None:
-    _untuned_file(tmp_path / "same.pt")
+    hand_tune.write_untuned(tmp_path / "same.pt")
     spliced, pretrained = (
         hand_tune.load_hand_net(tmp_path / "same.pt", "efficientnet-lite0"),
         load_backbone("efficientnet-lite0"),
@@ -66,7 +58,7 @@ def test_hand_net_errors(tmp_path) -> None:
         FeatureExtractor("efficientnet-lite0-grid3-hand", hand_net=tmp_path / "x.pt")
     with pytest.raises(hand_tune.HandNetError, match="no such tuned hand network"):
         hand_tune.load_hand_net(tmp_path / "missing.pt", "efficientnet-lite0")
-    _untuned_file(tmp_path / "lite0.pt")
+    hand_tune.write_untuned(tmp_path / "lite0.pt")
     with pytest.raises(hand_tune.HandNetError, match="tuned on efficientnet-lite0, not efficientnet-lite1"):
         hand_tune.load_hand_net(tmp_path / "lite0.pt", "efficientnet-lite1")
     (tmp_path / "junk.pt").write_bytes(b"not a torch file")

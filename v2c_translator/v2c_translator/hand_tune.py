@@ -272,6 +272,16 @@ def tune(cfg: HandTuneConfig, progress: bool = True) -> dict:
     return record
 
 
+def write_untuned(path: str | Path, backbone: str = "efficientnet-lite0", frozen_blocks: int = 11) -> Path:
+    """Write a tuned-network file whose "tuned" part is still the pretrained one (float32): a
+    ``-handtuned`` extractor given it computes the ``-hand`` extractor's features, at the cost of a
+    tuned one (benchmarks, tests). Returns ``path``."""
+    cfg = {"backbone": backbone, "frozen_blocks": frozen_blocks}
+    tail = HandTail(_pretrained(backbone), frozen_blocks).state_dict()
+    torch.save({"format": FORMAT, "config": cfg, "tail": tail}, path)
+    return Path(path)
+
+
 class HandNetError(ValueError):
     """A tuned hand network file cannot be used; the message says why."""
 
