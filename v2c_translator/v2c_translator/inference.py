@@ -36,9 +36,9 @@ from v2c_translator.models import Captioner, Ensemble, ModelConfig, beam_decode,
 FORMAT = "v2c-translator/1"
 CONFIG, VOCAB, WEIGHTS, METRICS = "config.json", "vocab.json", "model.pt", "metrics.json"
 ENSEMBLE_WEIGHTS = "model-{}.pt"
+"""An ensemble member's weights file (its index in ``config.json``'s ``"members"``)."""
 HAND_NET = "hand_net.pt"
 """The tuned hand network (``v2c-hand-tune``) of a model on a ``-handtuned`` extractor."""
-"""An ensemble member's weights file (its index in ``config.json``'s ``"members"``)."""
 
 
 class ModelLoadError(RuntimeError):
