@@ -64,6 +64,11 @@ def test_hand_net_errors(tmp_path) -> None:
     (tmp_path / "junk.pt").write_bytes(b"not a torch file")
     with pytest.raises(hand_tune.HandNetError, match="corrupt or incompatible"):
         hand_tune.load_hand_net(tmp_path / "junk.pt", "efficientnet-lite0")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "val.txt").write_text("")
+    cfg = hand_tune.HandTuneConfig(dataset=str(tmp_path / "empty"), out=str(tmp_path / "o.pt"))
+    with pytest.raises(ValueError, match="split 'val' has no clips"):
+        hand_tune.split_maps(hand_tune._pretrained("efficientnet-lite0"), cfg.dataset, "val", cfg, progress=False)
     with pytest.raises(ValueError, match="a -handtuned extractor needs one"):
         train.TrainConfig(dataset="d", out="o", extractor="efficientnet-lite0-grid3-handtuned")
 

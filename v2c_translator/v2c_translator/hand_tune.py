@@ -185,7 +185,8 @@ def split_maps(
         if maps is None:
             maps = np.zeros((len(ds), cfg.n_frames, *h.shape[1:]), dtype=np.float16)
         maps[i, : len(h)] = h
-    assert maps is not None, f"{root}/{split}: no clips"
+    if maps is None:
+        raise ValueError(f"{root}: split {split!r} has no clips")
     return maps, masks, [object_label(a.command) for a in ds.annotations]
 
 
