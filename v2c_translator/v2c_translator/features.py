@@ -191,8 +191,9 @@ def extractor_spec(name: str) -> ExtractorSpec:
     return EXTRACTORS[name]
 
 
-def load_backbone(name: str) -> torch.nn.Module:
-    """The ImageNet-pretrained backbone of extractor ``name`` (eval mode, on CPU), from the installed weights.
+def load_backbone(name: str, fuse: bool = True) -> torch.nn.Module:
+    """The ImageNet-pretrained backbone of extractor ``name`` (eval mode, on CPU), from the installed
+    weights; ``fuse``: batch norms folded into the convolutions (off for a network to fine-tune).
 
     Raises:
         ValueError: unknown extractor name.
@@ -206,7 +207,7 @@ def load_backbone(name: str) -> torch.nn.Module:
         raise RuntimeError(f"{name}: weights file {path} is missing (reinstall {spec.weights_module})")
     net = EfficientNet.from_name(spec.backbone)
     net.load_state_dict(torch.load(path, map_location="cpu", weights_only=True), strict=True)
-    return _fuse_batchnorm(net.eval())
+    return _fuse_batchnorm(net.eval()) if fuse else net.eval()
 
 
 @torch.no_grad()

@@ -149,17 +149,9 @@ class ObjectProbe(nn.Module):
 
 def _pretrained(backbone: str) -> nn.Module:
     """The backbone's ImageNet weights, batch norms unfused (to be fine-tuned), eval mode."""
-    import importlib
+    from v2c_translator.features import load_backbone
 
-    from efficientnet_lite_pytorch import EfficientNet
-
-    from v2c_translator.features import EXTRACTORS
-
-    spec = EXTRACTORS[backbone]
-    path = getattr(importlib.import_module(spec.weights_module), spec.weights_class).get_model_file_path()
-    net = EfficientNet.from_name(spec.backbone)
-    net.load_state_dict(torch.load(path, map_location="cpu", weights_only=True), strict=True)
-    return net.eval()
+    return load_backbone(backbone, fuse=False)
 
 
 @torch.inference_mode()
