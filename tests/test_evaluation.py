@@ -9,7 +9,16 @@ from pycocoevalcap.meteor.meteor import Meteor
 from pycocoevalcap.rouge.rouge import Rouge
 from pycocoevalcap.tokenizer.ptbtokenizer import PTBTokenizer
 
-from v2c_translator.evaluation import COCO_METRICS, coco_scores, command_accuracy, examples_table, results_table, score
+from v2c_translator.evaluation import (
+    COCO_METRICS,
+    coco_scores,
+    command_accuracy,
+    confusions_table,
+    examples_table,
+    results_table,
+    score,
+    slot_confusions,
+)
 
 REFS = {
     "a": ["righthand take milk box"],
@@ -83,3 +92,33 @@ def test_tables() -> None:
     assert f"{m['BLEU_4']:.3f}" in row and "40.0%" in row
     ex = examples_table(ids, [REFS[k][0] for k in ids], [HYPS[k] for k in ids], k=3)
     assert len(ex.strip().splitlines()) == 5 and "✓" in ex and "✗" in ex
+
+
+def test_slot_confusions() -> None:
+    refs = [REFS[k][0] for k in "abcde"] + [
+        "righthand take milk box",
+        "righthand take milk box",
+        "lefthand take orange",
+    ]
+    hyps = [HYPS[k] for k in "abcde"] + ["righthand take milk", "righthand take milk", "lefthand take xyzzy"]
+    objects = slot_confusions(refs, hyps, "object")
+    assert objects == [
+        {"truth": "milk box", "predicted": "milk", "count": 2, "of": 3},
+        {"truth": "orange", "predicted": "(no parse)", "count": 1, "of": 1},
+    ]
+    targets = slot_confusions(refs, hyps, "target", k=2)  # ties by truth: "-" (no target) sorts first
+    assert targets == [
+        {"truth": "-", "predicted": "(no parse)", "count": 1, "of": 6},
+        {"truth": "cup", "predicted": "bowl", "count": 1, "of": 1},
+    ]
+    assert [(c["predicted"], c["count"], c["of"]) for c in slot_confusions(refs, hyps, "hand")] == [
+        ("(no parse)", 1, 2),
+        ("righthand", 1, 2),
+    ]
+    assert slot_confusions(refs[:5], refs[:5]) == []
+    table = confusions_table(objects).strip().splitlines()
+    assert table[0] == "| True object | Predicted | Clips | Of |" and table[2] == "| milk box | milk | 2 | 3 |"
+    with pytest.raises(ValueError, match="unknown slot"):
+        slot_confusions(refs, hyps, "colour")
+    with pytest.raises(ValueError, match="not a command"):
+        slot_confusions(["take it"], ["garbage"])

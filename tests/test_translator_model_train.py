@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from v2c_common.annotations import Annotation, write_annotations
+from v2c_common.annotations import Annotation, read_annotations, write_annotations
 from v2c_translator import evaluation, train, translate_cli
 
 COMMANDS = ["righthand take cup", "lefthand open fridge", "bothhand carry pan", "garbage"]
@@ -76,7 +76,11 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     table = capsys.readouterr().out
     assert table.count("| Attention (ours) GRU | efficientnet-lite0 |") == 2 and "100.0%" in table
     assert "| Clip | Ground truth | Prediction |" in md.read_text()
-    assert json.loads(js.read_text())["results"]["test"][str(run)]["exact_match"] == 1.0
+    assert "Commonest object confusions" in md.read_text() and "| True target | Predicted |" in md.read_text()
+    written = json.loads(js.read_text())
+    assert written["results"]["test"][str(run)]["exact_match"] == 1.0
+    truth = {a.clip_id: a.command for a in read_annotations(tiny_dataset / "test.txt")}
+    assert written["predictions"]["test"][str(run)] == truth  # every clip's prediction, all exact
     assert evaluation.main(["--model", str(tmp_path / "none"), "--dataset", str(tiny_dataset)]) == 1
     assert "no such model folder" in capsys.readouterr().err
     # ROOT:SPLIT scores another dataset's split in the same table, named after its folder

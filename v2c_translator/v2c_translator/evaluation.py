@@ -5,7 +5,8 @@ The COCO scorers are used unchanged, as the paper did: captions go through the P
 command; per-slot accuracy compares the hand, verb, object and target of
 :func:`v2c_common.language.parse` (a prediction that does not parse gets every slot wrong).
 ``main`` is ``v2c-eval translation``: it scores model folders on dataset splits and writes a
-results table in the paper's layout (rows: model × feature extractor).
+results table in the paper's layout (rows: model × feature extractor), the commonest slot
+confusions, and (in its JSON) every clip's prediction.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import argparse
 import functools
 import json
 import sys
+from collections import Counter
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -119,6 +121,52 @@ def score(clip_ids: Sequence[str], refs: Sequence[str], hyps: Sequence[str]) -> 
     return {**coco, **command_accuracy(refs, hyps), "clips": len(clip_ids)}
 
 
+def _words(value: object) -> str:
+    """A slot's value as text: ``milk box`` for ``("milk", "box")``, ``-`` for none."""
+    if isinstance(value, tuple):
+        return " ".join(value) or "-"
+    return "-" if value is None else str(value)
+
+
+def slot_confusions(refs: Sequence[str], hyps: Sequence[str], slot: str = "object", k: int = 10) -> list[dict]:
+    """The ``k`` commonest wrong values of one slot: which true value was read as which.
+
+    Args:
+        refs: reference commands (each must parse).
+        hyps: predictions; one that does not parse is counted as ``(no parse)``.
+        slot: ``hand``, ``verb``, ``object`` (a label's words for labels) or ``target``.
+        k: most rows returned.
+
+    Returns:
+        ``[{"truth", "predicted", "count", "of"}]``, most frequent first (ties by truth, then
+        prediction); ``of`` is how many references have that true value.
+    """
+    if slot not in SLOTS:
+        raise ValueError(f"unknown slot {slot!r}; one of {', '.join(SLOTS)}")
+    if len(refs) != len(hyps):
+        raise ValueError(f"need equally many references and predictions, got {len(refs)} and {len(hyps)}")
+    totals: Counter[str] = Counter()
+    wrong: Counter[tuple[str, str]] = Counter()
+    for r, h in zip(refs, hyps, strict=True):
+        rs, hs = _slots(r), _slots(h)
+        if rs is None:
+            raise ValueError(f"reference {r!r} is not a command of the language")
+        truth = _words(rs[slot])
+        totals[truth] += 1
+        pred = "(no parse)" if hs is None else _words(hs[slot])
+        if pred != truth:
+            wrong[truth, pred] += 1
+    rows = sorted(wrong.items(), key=lambda kv: (-kv[1], kv[0]))[:k]
+    return [{"truth": t, "predicted": p, "count": n, "of": totals[t]} for (t, p), n in rows]
+
+
+def confusions_table(confusions: Sequence[dict], slot: str = "object") -> str:
+    """A Markdown table of :func:`slot_confusions`' rows."""
+    lines = [f"| True {slot} | Predicted | Clips | Of |", "|---|---|---:|---:|"]
+    lines += [f"| {c['truth']} | {c['predicted']} | {c['count']} | {c['of']} |" for c in confusions]
+    return "\n".join(lines) + "\n"
+
+
 ACC_COLUMNS: tuple[str, ...] = ("exact_match", "hand_acc", "verb_acc", "object_acc", "target_acc")
 
 
@@ -168,6 +216,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--markdown", type=Path, help="write the tables here")
     p.add_argument("--json", type=Path, help="write every figure here")
     p.add_argument("--examples", type=int, default=6, help="example predictions per split in the Markdown")
+    p.add_argument(
+        "--confusions", type=int, default=10, help="commonest object and target confusions per split in the Markdown"
+    )
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     args = p.parse_args(argv)
 
@@ -185,6 +236,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise FileNotFoundError(f"{args.dataset}: no such dataset folder")
         extractors: dict[tuple[str, str], FeatureExtractor] = {}
         results: dict[str, dict[str, dict]] = {}
+        predictions: dict[str, dict[str, dict[str, str]]] = {}
         md = [f"# Translation results (beam {args.beam})\n"]
         for entry in splits:
             root, name = split_source(str(args.dataset), entry)
@@ -198,6 +250,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks, beam=args.beam)]
                 m = score(fs.clip_ids, fs.commands, hyps)
                 results.setdefault(split, {})[str(d)] = m
+                predictions.setdefault(split, {})[str(d)] = dict(zip(fs.clip_ids, hyps, strict=True))
                 rows.append((model_label(tr.config), tr.extractor_name, m))
                 first = first or (fs, hyps, d)
             table = results_table(rows)
@@ -209,13 +262,20 @@ def main(argv: Sequence[str] | None = None) -> int:
                 f"\nExamples ({d.name}):\n",
                 examples_table(fs.clip_ids, fs.commands, hyps, args.examples),
             ]
+            for slot in ("object", "target"):
+                md += [
+                    f"\nCommonest {slot} confusions ({d.name}):\n",
+                    confusions_table(slot_confusions(fs.commands, hyps, slot, args.confusions), slot),
+                ]
     except (ModelLoadError, OSError, ValueError) as e:
         print(f"v2c-eval translation: {e}", file=sys.stderr)
         return 1
     if args.markdown:
         args.markdown.write_text("\n".join(md))
     if args.json:
-        args.json.write_text(json.dumps({"beam": args.beam, "results": results}, indent=2) + "\n")
+        args.json.write_text(
+            json.dumps({"beam": args.beam, "results": results, "predictions": predictions}, indent=2) + "\n"
+        )
     return 0
 
 
