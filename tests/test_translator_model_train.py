@@ -106,6 +106,14 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     assert {p.name for p in ens.iterdir()} == made
     ens_metrics = json.loads((ens / "metrics.json").read_text())
     assert ens_metrics["members"] == ["run1", "run2"] and ens_metrics["test"]["exact_match"] == 1.0
+    # --dataset scores the ensemble on another dataset's splits: there, the one test clip is relabelled
+    assert (
+        train.ensemble_main([str(run), str(tmp_path / "run2"), "--out", str(ens), "--dataset", str(other), "--quiet"])
+        == 0
+    )
+    capsys.readouterr()
+    other_metrics = json.loads((ens / "metrics.json").read_text())
+    assert other_metrics["test"]["clips"] == 1 and other_metrics["test"]["exact_match"] == 0.0
     assert translate_cli.main([str(tiny_dataset / "test.txt"), "--model", str(ens)]) == 0
     assert capsys.readouterr().out.strip().splitlines()[-1] == "exact match 4/4 (100.0%)"
     argv = ["--config", str(ens / "config.json"), "--member", "1", "--out", str(tmp_path / "run3"), "--quiet"]

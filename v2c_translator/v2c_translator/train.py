@@ -292,12 +292,15 @@ def _print_scores(metrics: dict, splits: Sequence[str]) -> None:
 
 
 def ensemble_main(argv: Sequence[str] | None = None) -> int:
-    """``v2c-ensemble``: join trained runs into one ensemble model folder and score it on the
-    validation and test splits of the first run's dataset (its ``metrics.json``)."""
+    """``v2c-ensemble``: join trained runs into one ensemble model folder and score it on a dataset.
+
+    The dataset is the first run's unless ``--dataset`` names another; the scores go to the folder's
+    ``metrics.json``."""
     p = argparse.ArgumentParser(prog="v2c-ensemble", description=ensemble_main.__doc__.splitlines()[0])
     p.add_argument("runs", nargs="+", type=Path, help="trained model folders (same extractor and vocabulary)")
     p.add_argument("--out", required=True, type=Path, help="ensemble folder to write")
-    p.add_argument("--val-split", default="val")
+    p.add_argument("--dataset", help="dataset folder to score on (default: the first run's)")
+    p.add_argument("--val-split", default="val", help="split the ensemble is scored on as validation")
     p.add_argument("--test-splits", nargs="+", help="default: the first run's test splits")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -310,9 +313,8 @@ def ensemble_main(argv: Sequence[str] | None = None) -> int:
         first = json.loads((args.runs[0] / "config.json").read_text()).get("train")
         if not first:
             raise ValueError(f"{args.runs[0]}: not a v2c-train run (no 'train' entry in config.json)")
-        cfg = TrainConfig(
-            **(first | {"val_split": args.val_split, "test_splits": tuple(args.test_splits or first["test_splits"])})
-        )
+        chosen = {"val_split": args.val_split, "test_splits": tuple(args.test_splits or first["test_splits"])}
+        cfg = TrainConfig(**(first | chosen | ({"dataset": args.dataset} if args.dataset else {})))
         out = save_ensemble(args.out, args.runs)
         ext = FeatureExtractor(cfg.extractor, hand_net=out / HAND_NET if cfg.hand_net else None)
         sources = {cfg.val_split: (cfg.dataset, cfg.val_split)}
