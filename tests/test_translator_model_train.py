@@ -76,7 +76,7 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     table = capsys.readouterr().out
     assert table.count("| Attention (ours) GRU | efficientnet-lite0 |") == 2 and "100.0%" in table
     assert "| Clip | Ground truth | Prediction |" in md.read_text()
-    assert "Commonest object confusions" in md.read_text() and "| True target | Predicted |" in md.read_text()
+    assert md.read_text().count("Commonest object confusions") == 2 and "| True target | Predicted |" in md.read_text()
     written = json.loads(js.read_text())
     assert written["results"]["test"][str(run)]["exact_match"] == 1.0
     truth = {a.clip_id: a.command for a in read_annotations(tiny_dataset / "test.txt")}

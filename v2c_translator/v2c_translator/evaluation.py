@@ -217,7 +217,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--json", type=Path, help="write every figure here")
     p.add_argument("--examples", type=int, default=6, help="example predictions per split in the Markdown")
     p.add_argument(
-        "--confusions", type=int, default=10, help="commonest object and target confusions per split in the Markdown"
+        "--confusions",
+        type=int,
+        default=10,
+        help="commonest object and target confusions per split and model in the Markdown",
     )
     p.add_argument("--threads", type=int, default=None, help="torch CPU threads")
     args = p.parse_args(argv)
@@ -243,7 +246,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not Path(root).is_dir():
                 raise FileNotFoundError(f"{root}: no such dataset folder")
             split = test_key(entry)  # the table's and the JSON's name: SPLIT or <ROOT name>:SPLIT
-            rows, first = [], None
+            rows, scored = [], []
             for d, tr in zip(args.model, translators, strict=True):
                 ext = extractors.setdefault((tr.extractor_name, str(tr.hand_net)), tr.extractor)
                 fs = cache_split(Path(root), name, ext, n_frames=tr.n_frames)
@@ -252,21 +255,22 @@ def main(argv: Sequence[str] | None = None) -> int:
                 results.setdefault(split, {})[str(d)] = m
                 predictions.setdefault(split, {})[str(d)] = dict(zip(fs.clip_ids, hyps, strict=True))
                 rows.append((model_label(tr.config), tr.extractor_name, m))
-                first = first or (fs, hyps, d)
+                scored.append((fs, hyps, d))
             table = results_table(rows)
             print(f"\n## {split}\n\n{table}")
-            fs, hyps, d = first
+            fs, hyps, d = scored[0]
             md += [
                 f"## Split `{split}`\n",
                 table,
-                f"\nExamples ({d.name}):\n",
+                f"\nExamples ({d}):\n",
                 examples_table(fs.clip_ids, fs.commands, hyps, args.examples),
             ]
-            for slot in ("object", "target"):
-                md += [
-                    f"\nCommonest {slot} confusions ({d.name}):\n",
-                    confusions_table(slot_confusions(fs.commands, hyps, slot, args.confusions), slot),
-                ]
+            for fs, hyps, d in scored:
+                for slot in ("object", "target"):
+                    md += [
+                        f"\nCommonest {slot} confusions ({d}):\n",
+                        confusions_table(slot_confusions(fs.commands, hyps, slot, args.confusions), slot),
+                    ]
     except (ModelLoadError, OSError, ValueError) as e:
         print(f"v2c-eval translation: {e}", file=sys.stderr)
         return 1
