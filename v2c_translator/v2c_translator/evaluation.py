@@ -88,6 +88,14 @@ def _slots(text: str) -> dict[str, object] | None:
     return {"hand": c.hand, "verb": c.verb, "object": c.label or c.object, "target": c.target}
 
 
+def _pair_slots(ref: str, hyp: str) -> tuple[dict[str, object], dict[str, object] | None]:
+    """The slots of a reference (which must parse) and of a prediction (``None`` when it does not)."""
+    rs = _slots(ref)
+    if rs is None:
+        raise ValueError(f"reference {ref!r} is not a command of the language")
+    return rs, _slots(hyp)
+
+
 def command_accuracy(refs: Sequence[str], hyps: Sequence[str]) -> dict[str, float]:
     """Exact-match and per-slot accuracy (fractions) of ``hyps`` against single references ``refs``.
 
@@ -101,9 +109,7 @@ def command_accuracy(refs: Sequence[str], hyps: Sequence[str]) -> dict[str, floa
     exact = parsed = 0
     for r, h in zip(refs, hyps, strict=True):
         exact += r == h
-        rs, hs = _slots(r), _slots(h)
-        if rs is None:
-            raise ValueError(f"reference {r!r} is not a command of the language")
+        rs, hs = _pair_slots(r, h)
         if hs is None:
             continue
         parsed += 1
@@ -148,9 +154,7 @@ def slot_confusions(refs: Sequence[str], hyps: Sequence[str], slot: str = "objec
     totals: Counter[str] = Counter()
     wrong: Counter[tuple[str, str]] = Counter()
     for r, h in zip(refs, hyps, strict=True):
-        rs, hs = _slots(r), _slots(h)
-        if rs is None:
-            raise ValueError(f"reference {r!r} is not a command of the language")
+        rs, hs = _pair_slots(r, h)
         truth = _words(rs[slot])
         totals[truth] += 1
         pred = "(no parse)" if hs is None else _words(hs[slot])
