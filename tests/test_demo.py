@@ -4,6 +4,7 @@ processes, prints each clip's predicted command, ground truth and executor outco
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -176,14 +177,21 @@ def test_eval_dispatcher_lists_and_rejects() -> None:
 
 def test_watch_and_act_judges_an_episode(untrained_model: Path, tmp_path: Path) -> None:
     """One rendered single-command episode: translated (untrained: a translation failure), executed
-    with the true command and judged by the simulator, tabled, written as JSON and a failure sheet."""
+    with the true command and judged by the simulator, tabled, written as JSON and a failure sheet;
+    the rendered demonstration is removed."""
     exe = Path(sys.executable).parent / "v2c-eval"
-    js, sheet = tmp_path / "wa.json", tmp_path / "failures.png"
+    js, sheet, scratch = tmp_path / "wa.json", tmp_path / "failures.png", tmp_path / "tmp"
+    scratch.mkdir()
     cmd = ["watch-and-act", "--episodes", "1", "--tasks", "0", "--model", str(untrained_model)]
     res = subprocess.run(
-        [str(exe), *cmd, "--json", str(js), "--sheet", str(sheet)], capture_output=True, text=True, timeout=170
+        [str(exe), *cmd, "--json", str(js), "--sheet", str(sheet)],
+        capture_output=True,
+        text=True,
+        timeout=170,
+        env=os.environ | {"TMPDIR": str(scratch)},
     )
     assert res.returncode == 0, res.stdout + res.stderr
+    assert not list(scratch.glob("v2c-watch-and-act-*")), "the rendered demonstration was left behind"
     assert "| single command | 1 |" in res.stdout and "2–4-step" not in res.stdout
     (ep,) = json.loads(js.read_text())["episodes"]
     assert ep["kind"] == "single" and len(ep["truth"]) == len(ep["predicted"]) == 1

@@ -333,38 +333,39 @@ def main(argv: list[str] | None = None) -> int:
     episodes: list[Episode] = []
     tiles: list[tuple[np.ndarray, np.ndarray, np.ndarray, str]] = []
     kinds = ["single"] * args.episodes + ["multi"] * n_multi
-    work = Path(tempfile.mkdtemp(prefix="v2c-watch-and-act-"))
-    for k, kind in enumerate(tqdm(kinds, desc="episodes", file=sys.stderr)):
-        t0 = time.perf_counter()
-        seed = SEED_OFFSET + args.seed + k
-        truth = draw_task(np.random.default_rng(seed), kind == "multi")
-        demo = render_demonstration(tuple(truth), seed, work / f"episode_{k}", look)
-        truth = list(demo.commands)  # the generator may have replaced a command it could not show
-        ep = Episode(kind, seed, seed, truth)
-        clips = [read_clip_frames(demo.video, c.start, c.end) for c in demo.clips]
-        ep.predicted = [translator.translate_frames(f).text for f in clips]
-        ep.exact = ep.predicted == truth
-        ep.given_true, third_true = execute(truth, truth, seed, args.max_time)
-        if ep.exact:
-            ep.end_to_end, third_e2e = ep.given_true, third_true
-        else:
-            ep.end_to_end, third_e2e = execute(ep.predicted, truth, seed, args.max_time)
-        ep.failure = classify(ep)
-        ep.seconds = time.perf_counter() - t0
-        episodes.append(ep)
-        tqdm.write(
-            f"{kind} seed {seed}: truth {truth} predicted {ep.predicted} -> "
-            f"{'OK' if ep.e2e_ok else 'fail (' + ep.failure + ')'} ({ep.seconds:.0f} s)",
-            file=sys.stderr,
-        )
-        if ep.failure and args.sheet:
-            bad = next((i for i, (p, t) in enumerate(zip(ep.predicted, truth, strict=True)) if p != t), 0)
-            frames = clips[bad]
-            why = f"{ep.failure}: truth '{truth[bad]}' predicted '{ep.predicted[bad]}'; given truth: " + ", ".join(
-                s.result for s in ep.given_true
+    with tempfile.TemporaryDirectory(prefix="v2c-watch-and-act-") as tmp:  # the rendered clips, read then gone
+        work = Path(tmp)
+        for k, kind in enumerate(tqdm(kinds, desc="episodes", file=sys.stderr)):
+            t0 = time.perf_counter()
+            seed = SEED_OFFSET + args.seed + k
+            truth = draw_task(np.random.default_rng(seed), kind == "multi")
+            demo = render_demonstration(tuple(truth), seed, work / f"episode_{k}", look)
+            truth = list(demo.commands)  # the generator may have replaced a command it could not show
+            ep = Episode(kind, seed, seed, truth)
+            clips = [read_clip_frames(demo.video, c.start, c.end) for c in demo.clips]
+            ep.predicted = [translator.translate_frames(f).text for f in clips]
+            ep.exact = ep.predicted == truth
+            ep.given_true, third_true = execute(truth, truth, seed, args.max_time)
+            if ep.exact:
+                ep.end_to_end, third_e2e = ep.given_true, third_true
+            else:
+                ep.end_to_end, third_e2e = execute(ep.predicted, truth, seed, args.max_time)
+            ep.failure = classify(ep)
+            ep.seconds = time.perf_counter() - t0
+            episodes.append(ep)
+            tqdm.write(
+                f"{kind} seed {seed}: truth {truth} predicted {ep.predicted} -> "
+                f"{'OK' if ep.e2e_ok else 'fail (' + ep.failure + ')'} ({ep.seconds:.0f} s)",
+                file=sys.stderr,
             )
-            tiles.append((frames[len(frames) // 2], third_true, third_e2e, why))
-        _write(args, model_dir, episodes, len(kinds), tiles)  # after every episode: a stopped run keeps what it did
+            if ep.failure and args.sheet:
+                bad = next((i for i, (p, t) in enumerate(zip(ep.predicted, truth, strict=True)) if p != t), 0)
+                frames = clips[bad]
+                why = f"{ep.failure}: truth '{truth[bad]}' predicted '{ep.predicted[bad]}'; given truth: " + ", ".join(
+                    s.result for s in ep.given_true
+                )
+                tiles.append((frames[len(frames) // 2], third_true, third_e2e, why))
+            _write(args, model_dir, episodes, len(kinds), tiles)  # after every episode: a stopped run keeps what it did
     print(summarise(episodes))
     if args.sheet and tiles:
         print(f"contact sheet of {len(tiles)} failure(s): {args.sheet}")
