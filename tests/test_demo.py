@@ -216,6 +216,21 @@ def test_watch_and_act_tables_and_classifies() -> None:
     table = summarise([a, b, c])
     assert "| single command | 2 | 2/2 (100%) | 1/2 (50%) | 1/2 (50%) | 0 / 1 / 0 |" in table
     assert "| 2–4-step tasks | 1 | 0/1 (0%) | 1/1 (100%) | 0/1 (0%) | 1 / 0 / 0 |" in table
+    d = Episode("single", 4, 4, ["righthand take cup"], ["righthand take egg"], False, failure="translation")
+    assert "| single command | 1 | 0/1 (0%) | — | — | 1 / — / — |" in summarise([d])  # translated only
+
+
+def test_watch_and_act_translate_only_runs_no_robot(untrained_model: Path, tmp_path: Path) -> None:
+    """--translate-only: a 2–4-step task rendered and every clip translated, nothing executed."""
+    exe = Path(sys.executable).parent / "v2c-eval"
+    js = tmp_path / "wa.json"
+    cmd = ["watch-and-act", "--episodes", "0", "--tasks", "1", "--translate-only", "--model", str(untrained_model)]
+    res = subprocess.run([str(exe), *cmd, "--json", str(js)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "| 2–4-step tasks | 1 | 0/1 (0%) | — | — | 1 / — / — |" in res.stdout
+    (ep,) = json.loads(js.read_text())["episodes"]
+    assert ep["kind"] == "multi" and 2 <= len(ep["truth"]) == len(ep["predicted"]) <= 4
+    assert ep["given_true"] == ep["end_to_end"] == [] and ep["failure"] == "translation"
 
 
 def test_the_executor_table_is_set_for_the_tasks_objects_and_hand() -> None:

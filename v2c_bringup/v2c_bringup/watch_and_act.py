@@ -22,8 +22,11 @@ hold more than one; else the first object the true words name, which the scene a
 A failed episode is classified by its first failing cause: ``translation`` (a prediction differs),
 ``perception`` (the executor refused for want of a seen object), ``execution`` (otherwise).
 Prints a Markdown table, writes ``--json`` and a contact sheet of failures (``--sheet``).
+``--translate-only`` renders and translates the same demonstrations without running the robot:
+the translation column alone, in a few seconds an episode, to compare translator models.
 
     v2c-eval watch-and-act [--episodes N] [--tasks M] [--seed S] [--model DIR] [--json PATH] [--sheet PNG]
+                           [--translate-only]
 """
 
 from __future__ import annotations
@@ -232,7 +235,8 @@ def classify(ep: Episode) -> str:
 
 
 def summarise(episodes: list[Episode]) -> str:
-    """Markdown table: one row per kind (single command, multi-step), rates in %."""
+    """Markdown table: one row per kind (single command, multi-step), rates in %; "—" in the
+    execution columns of a kind whose episodes were only translated (``--translate-only``)."""
     rows = [
         "| episodes | n | translation exact match | execution given true command | end to end | failures: translation / perception / execution |",
         "|---|---:|---:|---:|---:|---|",
@@ -247,10 +251,12 @@ def summarise(episodes: list[Episode]) -> str:
         def pct(k: int, n: int = n) -> str:
             return f"{k}/{n} ({100 * k / n:.0f}%)"
 
+        ran = any(e.given_true for e in eps)
         rows.append(
             f"| {'single command' if kind == 'single' else '2–4-step tasks'} | {n} | {pct(sum(e.exact for e in eps))} | "
-            f"{pct(sum(e.true_ok for e in eps))} | {pct(sum(e.e2e_ok for e in eps))} | "
-            f"{causes.count('translation')} / {causes.count('perception')} / {causes.count('execution')} |"
+            f"{pct(sum(e.true_ok for e in eps)) if ran else '—'} | {pct(sum(e.e2e_ok for e in eps)) if ran else '—'} | "
+            f"{causes.count('translation')} / {causes.count('perception') if ran else '—'} / "
+            f"{causes.count('execution') if ran else '—'} |"
         )
     return "\n".join(rows)
 
@@ -309,6 +315,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", type=Path, help="write every episode to this JSON file")
     ap.add_argument("--markdown", type=Path, help="write the table to this Markdown file")
     ap.add_argument("--sheet", type=Path, help="contact sheet of failures (PNG)")
+    ap.add_argument(
+        "--translate-only",
+        action="store_true",
+        help="render and translate the demonstrations, do not run the robot (the translation column only)",
+    )
     args = ap.parse_args(argv)
     n_multi = args.episodes // 3 if args.tasks is None else args.tasks
     if args.episodes < 0 or n_multi < 0 or args.episodes + n_multi == 0:
@@ -345,6 +356,12 @@ def main(argv: list[str] | None = None) -> int:
             clips = [read_clip_frames(demo.video, c.start, c.end) for c in demo.clips]
             ep.predicted = [translator.translate_frames(f).text for f in clips]
             ep.exact = ep.predicted == truth
+            if args.translate_only:
+                ep.failure, ep.seconds = ("" if ep.exact else "translation"), time.perf_counter() - t0
+                episodes.append(ep)
+                tqdm.write(f"{kind} seed {seed}: truth {truth} predicted {ep.predicted}", file=sys.stderr)
+                _write(args, model_dir, episodes, len(kinds), tiles)
+                continue
             ep.given_true, third_true = execute(truth, truth, seed, args.max_time)
             if ep.exact:
                 ep.end_to_end, third_e2e = ep.given_true, third_true
