@@ -2,10 +2,12 @@
 the default, and PyTorch, its peer in the same run), decode latency (greedy, beam 3), and one
 30-frame clip end to end (features + decode) in each runtime, on the CPU threads given (default 2).
 
-Usage: ``python bench/bench_translator.py [--threads 2] [--model DIR] [--repeats 5]``. Without
-``--model`` (or when the folder is missing) an untrained paper-sized model is used: decode time
-depends on the architecture's size and on the sentence length, not on training, except that an
-untrained model may run to the 30-word limit (the figures then show the worst case).
+Usage: ``python bench/bench_translator.py [--threads 2] [--model DIR ...] [--repeats 5] [--models-only]``.
+Without ``--model`` the committed model is timed (an untrained paper-sized model when that folder is
+missing: decode time depends on the architecture's size and on the sentence length, not on
+training, except that an untrained model may run to the 30-word limit, the worst case). Several
+``--model`` folders are timed one after the other in the same run, so their figures compare;
+``--models-only`` skips the extractor table.
 """
 
 from __future__ import annotations
@@ -35,35 +37,10 @@ def _median_s(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
-def main() -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--threads", type=int, default=2, help="torch CPU threads (try 1 on a busy machine)")
-    p.add_argument("--model", type=Path, default=None, help="model folder (default: the committed model if present)")
-    p.add_argument("--repeats", type=int, default=5)
-    args = p.parse_args()
-    torch.set_num_threads(args.threads)
-    rng = np.random.default_rng(0)
-    clip = rng.integers(0, 256, (30, 240, 320, 3), dtype=np.uint8)  # SIM-V2C frame size
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; clip of 30 frames 320x240 RGB")
+def _time_model(model_dir: Path, clip: np.ndarray, repeats: int) -> None:
+    """Print the decode (greedy, beam 3) and end-to-end (each runtime) medians of one model folder on ``clip``."""
+    from v2c_translator.evaluation import model_label
 
-    print(
-        "\n| extractor | input px | onnxruntime frames/s | torch frames/s | onnxruntime / torch |\n|---|---|---|---|---|"
-    )
-    tmp = tempfile.TemporaryDirectory()
-    for name, spec in EXTRACTORS.items():
-        net = load_backbone(name)
-        # a -handtuned extractor runs a second network on the hand window; an untuned one costs the same
-        hand_net = write_untuned(Path(tmp.name) / f"{spec.backbone}.pt", spec.backbone) if spec.tuned else None
-        rate = {}
-        for runtime in RUNTIMES:  # the two runtimes alternate per extractor: the same machine noise for both
-            ext = FeatureExtractor(name, batch_size=30, net=net, runtime=runtime, hand_net=hand_net)
-            rate[runtime] = 30 / _median_s(lambda e=ext: e(clip), args.repeats)
-        size = f"{spec.image_size}" + (f" + {spec.hand} (hand)" if spec.hand else "")
-        ort, pt = rate["onnxruntime"], rate["torch"]
-        print(f"| {name} | {size} | {ort:.1f} | {pt:.1f} | {ort / pt:.2f} |")
-    tmp.cleanup()
-
-    model_dir = args.model or default_model_dir()
     with tempfile.TemporaryDirectory() as tmp:
         untrained = not (model_dir / "config.json").is_file()
         if untrained:
@@ -72,21 +49,55 @@ def main() -> None:
         what = "untrained paper LSTM-512 (no model folder)" if untrained else str(model_dir)
         tr = Translator.load(model_dir)
         feats = tr.extract(clip)
-        from v2c_translator.evaluation import model_label
-
         print(f"\nmodel: {what} ({model_label(tr.config)}, {tr.extractor_name})")
         print("\n| step | median ms | output |\n|---|---|---|")
         for beam in (1, 3):
-            s = _median_s(lambda b=beam: tr.translate_features(feats, beam=b), args.repeats)
+            s = _median_s(lambda b=beam: tr.translate_features(feats, beam=b), repeats)
             t = tr.translate_features(feats, beam=beam)
             print(f"| decode, {'greedy' if beam == 1 else f'beam {beam}'} | {1000 * s:.1f} | {len(t.tokens)} words |")
         for runtime in RUNTIMES:
             rt = Translator.load(model_dir, runtime=runtime)
-            s = _median_s(lambda t=rt: t.translate_frames(clip), args.repeats)
+            s = _median_s(lambda t=rt: t.translate_frames(clip), repeats)
             verdict = "meets" if s <= 1.0 else "misses"
             print(
                 f"| end to end ({runtime}): 30 frames -> features -> greedy command | {1000 * s:.0f} | {verdict} the 1 s target |"
             )
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--threads", type=int, default=2, help="torch CPU threads (try 1 on a busy machine)")
+    p.add_argument(
+        "--model", type=Path, action="append", help="model folder, repeatable (default: the committed model if present)"
+    )
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--models-only", action="store_true", help="time the models only, not every extractor")
+    args = p.parse_args()
+    torch.set_num_threads(args.threads)
+    rng = np.random.default_rng(0)
+    clip = rng.integers(0, 256, (30, 240, 320, 3), dtype=np.uint8)  # SIM-V2C frame size
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; clip of 30 frames 320x240 RGB")
+
+    if not args.models_only:
+        print(
+            "\n| extractor | input px | onnxruntime frames/s | torch frames/s | onnxruntime / torch |\n|---|---|---|---|---|"
+        )
+        tmp = tempfile.TemporaryDirectory()
+        for name, spec in EXTRACTORS.items():
+            net = load_backbone(name)
+            # a -handtuned extractor runs a second network on the hand window; an untuned one costs the same
+            hand_net = write_untuned(Path(tmp.name) / f"{spec.backbone}.pt", spec.backbone) if spec.tuned else None
+            rate = {}
+            for runtime in RUNTIMES:  # the two runtimes alternate per extractor: the same machine noise for both
+                ext = FeatureExtractor(name, batch_size=30, net=net, runtime=runtime, hand_net=hand_net)
+                rate[runtime] = 30 / _median_s(lambda e=ext: e(clip), args.repeats)
+            size = f"{spec.image_size}" + (f" + {spec.hand} (hand)" if spec.hand else "")
+            ort, pt = rate["onnxruntime"], rate["torch"]
+            print(f"| {name} | {size} | {ort:.1f} | {pt:.1f} | {ort / pt:.2f} |")
+        tmp.cleanup()
+
+    for model_dir in args.model or [default_model_dir()]:
+        _time_model(model_dir, clip, args.repeats)
 
 
 if __name__ == "__main__":
