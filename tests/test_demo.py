@@ -220,6 +220,28 @@ def test_watch_and_act_tables_and_classifies() -> None:
     assert "| single command | 1 | 0/1 (0%) | — | — | 1 / — / — |" in summarise([d])  # translated only
 
 
+def test_watch_and_act_verdict_needs_the_acting_hand_to_hold_and_placing_to_let_go() -> None:
+    """A take passes only while the acting hand's grasp holds the object above the table (the
+    other hand holding it fails); a place or a transfer only once no hand holds it."""
+    from v2c_bringup.watch_and_act import Observation, verdict
+
+    def obs(height: float, held_by: str, **kw: float) -> Observation:
+        return Observation(height=height, tilt_deg=kw.pop("tilt", 2.0), grasp_distance=0.01, held_by=held_by, **kw)
+
+    assert verdict("take", "right", obs(0.12, "right"))[0]
+    assert not verdict("take", "right", obs(0.12, "left"))[0]  # the wrong hand took it
+    assert not verdict("pour", "left", obs(0.12, ""))[0]  # up there but not held: falling
+    assert not verdict("take", "right", obs(0.02, "right"))[0]  # held, still on the table
+    assert verdict("place", "right", obs(0.005, ""))[0]
+    assert not verdict("place", "right", obs(0.005, "right"))[0]  # still in the hand
+    assert not verdict("place", "right", obs(0.005, "", tilt=40.0))[0]  # toppled
+    assert verdict("transfer", "left", obs(0.03, "", target_offset=0.02, target_radius=0.06))[0]
+    assert not verdict("transfer", "left", obs(0.03, "left", target_offset=0.02, target_radius=0.06))[0]
+    assert not verdict("transfer", "left", obs(0.03, "", target_offset=0.09, target_radius=0.06))[0]
+    ok, figures = verdict("reach", "left", obs(0.0, ""))
+    assert ok and figures == {"grasp_distance": 0.01}
+
+
 def test_watch_and_act_translate_only_runs_no_robot(untrained_model: Path, tmp_path: Path) -> None:
     """--translate-only: a 2–4-step task rendered and every clip translated, nothing executed."""
     exe = Path(sys.executable).parent / "v2c-eval"

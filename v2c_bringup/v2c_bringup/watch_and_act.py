@@ -10,10 +10,12 @@ then the vision core's ``detect_objects`` and, as in the vision node, :class:`v2
 for what the arm hides); each command starts where the last ended. The
 simulator judges every step:
 
-* reach: the hand within 3 cm of a grasp frame of the object;
-* take, carry, hold, pour: the object held at least 5 cm above the table when the command ends;
-* place: the object resting on the table, upright (tilt < 15°);
-* transfer: the object inside the target's footprint.
+* reach: the acting hand within 3 cm of a grasp frame of the object;
+* take, carry, hold, pour: the object held by the acting hand (fixed to its palm by the
+  simulator's grasp, which needs the fingers pinching it) at least 5 cm above the table when the
+  command ends: the other hand holding it fails;
+* place: the object resting on the table, upright (tilt < 15°), let go;
+* transfer: the object inside the target's footprint, let go.
 
 The object (and target) judged is the one the executor acted on (its status's ``object``) when the
 true command's words name it: *fruit* names an orange, an apple and a lemon, and the scene may
@@ -140,23 +142,60 @@ def draw_task(rng: np.random.Generator, multi: bool) -> list[str]:
         return commands
 
 
-def _judge(verb: str, scene: Any, plant: Any, side: str, obj: str, target: str | None) -> tuple[bool, dict[str, float]]:
-    """The simulator's verdict on one step (see the module doc)."""
+@dataclass(frozen=True)
+class Observation:
+    """What the simulator shows of the judged object when a command ends."""
+
+    height: float
+    """The object's origin above the table top (m)."""
+    tilt_deg: float
+    """Its up axis from the world's vertical (degrees)."""
+    grasp_distance: float
+    """The acting hand's grasp point to the object's nearest grasp frame (m)."""
+    held_by: str
+    """The hand whose grasp constraint fixes the object to its palm ("left", "right"), "" for none."""
+    target_offset: float | None = None
+    """Horizontal distance from the object to the target's centre (m); None without a target."""
+    target_radius: float | None = None
+    """Half the target's smaller footprint side (m)."""
+
+
+def verdict(verb: str, side: str, obs: Observation) -> tuple[bool, dict[str, float]]:
+    """The simulator's verdict on one step of ``verb`` by the ``side`` hand (see the module doc),
+    and the figures it rests on."""
+    held = obs.held_by == side
+    if verb == "reach":
+        return obs.grasp_distance <= 0.03, {"grasp_distance": obs.grasp_distance}
+    if verb == "place":
+        figures = {"height": obs.height, "tilt_deg": obs.tilt_deg, "held": float(bool(obs.held_by))}
+        return abs(obs.height) < 0.02 and obs.tilt_deg < 15.0 and not obs.held_by, figures
+    if verb == "transfer" and obs.target_offset is not None and obs.target_radius is not None:
+        figures = {"offset_from_target": obs.target_offset, "held": float(bool(obs.held_by))}
+        return obs.target_offset < obs.target_radius and not obs.held_by, figures
+    return obs.height >= TABLE_CLEARANCE and held, {"height": obs.height, "held_by_acting_hand": float(held)}
+
+
+def observe(scene: Any, plant: Any, grasps: Any, side: str, obj: str, target: str | None) -> Observation:
+    """Read an :class:`Observation` of ``obj`` (and ``target``) from the simulated scene, the
+    robot ``plant`` and its grasp constraints ``grasps`` (:class:`v2c_sim.grasp.Grasps`)."""
     from robot_description.catalog import CATALOG
     from v2c_executor.evaluate import TABLE_TOP, grasp_distance
 
     pose = scene.object_pose(obj)
-    height = float(pose[2, 3]) - TABLE_TOP
-    if verb == "reach":
-        dist = grasp_distance(CATALOG[obj], scene.objects[obj].scale, pose, plant.frame_pose(f"{side}_grasp")[:3, 3])
-        return dist <= 0.03, {"grasp_distance": dist}
-    if verb == "place":
-        tilt = float(np.degrees(np.arccos(np.clip(pose[2, 2], -1.0, 1.0))))
-        return abs(height) < 0.02 and tilt < 15.0, {"height": height, "tilt_deg": tilt}
-    if verb == "transfer" and target is not None:
-        off = float(np.linalg.norm(pose[:2, 3] - scene.object_pose(target)[:2, 3]))
-        return off < 0.5 * min(scene.objects[target].footprint), {"offset_from_target": off}
-    return height >= TABLE_CLEARANCE, {"height": height}
+    body = scene.objects[obj].body
+    hand = plant.frame_pose(f"{side}_grasp")[:3, 3]
+    offset = radius = None
+    if target is not None:
+        offset = float(np.linalg.norm(pose[:2, 3] - scene.object_pose(target)[:2, 3]))
+        radius = 0.5 * min(scene.objects[target].footprint)
+    return Observation(
+        height=float(pose[2, 3]) - TABLE_TOP,
+        tilt_deg=float(np.degrees(np.arccos(np.clip(pose[2, 2], -1.0, 1.0)))),
+        grasp_distance=grasp_distance(CATALOG[obj], scene.objects[obj].scale, pose, hand),
+        held_by=next((s for s in ("left", "right") if grasps.held(s) == body), ""),
+        target_offset=offset,
+        target_radius=radius,
+    )
 
 
 def execute(
@@ -193,7 +232,8 @@ def execute(
     with build_scene(robot_seed, config) as scene:
         plant = scene.robot
         robot = KinematicModel(default_spec())
-        ex = Executor(robot, SimPlant(plant, robot))
+        sim = SimPlant(plant, robot)
+        ex = Executor(robot, sim)
         camera = Camera(scene.world)
         memory = ObjectMemory()  # as the vision node: what the arm hides after a step is not forgotten
         for text, true_text in zip(commands, truth, strict=True):
@@ -211,8 +251,11 @@ def execute(
             # though an orange stands there too); else the first object they name (required: there)
             obj = next(n for n in (status.object, *plan.objects) if n in plan.objects and n in scene.objects)
             target = next((n for n in (status.target, *plan.targets) if n in plan.targets and n in scene.objects), None)
+            acting = plan.sides[0]
             ok, judge = (
-                _judge(plan.primitive, scene, plant, plan.sides[0], obj, target) if result == "ok" else (False, {})
+                verdict(plan.primitive, acting, observe(scene, plant, sim.grasps, acting, obj, target))
+                if result == "ok"
+                else (False, {})
             )
             outcomes.append(StepOutcome(text, result, status.reason, ok, judge))
             if ex.busy:  # timed out: the rest would start from an unknown state
@@ -357,31 +400,27 @@ def main(argv: list[str] | None = None) -> int:
             ep.predicted = [translator.translate_frames(f).text for f in clips]
             ep.exact = ep.predicted == truth
             if args.translate_only:
-                ep.failure, ep.seconds = ("" if ep.exact else "translation"), time.perf_counter() - t0
-                episodes.append(ep)
-                tqdm.write(f"{kind} seed {seed}: truth {truth} predicted {ep.predicted}", file=sys.stderr)
-                _write(args, model_dir, episodes, len(kinds), tiles)
-                continue
-            ep.given_true, third_true = execute(truth, truth, seed, args.max_time)
-            if ep.exact:
-                ep.end_to_end, third_e2e = ep.given_true, third_true
+                ep.failure = "" if ep.exact else "translation"
             else:
-                ep.end_to_end, third_e2e = execute(ep.predicted, truth, seed, args.max_time)
-            ep.failure = classify(ep)
+                ep.given_true, third_true = execute(truth, truth, seed, args.max_time)
+                if ep.exact:
+                    ep.end_to_end, third_e2e = ep.given_true, third_true
+                else:
+                    ep.end_to_end, third_e2e = execute(ep.predicted, truth, seed, args.max_time)
+                ep.failure = classify(ep)
+                if ep.failure and args.sheet:
+                    bad = next((i for i, (p, t) in enumerate(zip(ep.predicted, truth, strict=True)) if p != t), 0)
+                    frames = clips[bad]
+                    results = ", ".join(s.result for s in ep.given_true)
+                    why = f"{ep.failure}: truth '{truth[bad]}' predicted '{ep.predicted[bad]}'; given truth: {results}"
+                    tiles.append((frames[len(frames) // 2], third_true, third_e2e, why))
             ep.seconds = time.perf_counter() - t0
             episodes.append(ep)
+            outcome = "" if args.translate_only else f" -> {'OK' if ep.e2e_ok else 'fail (' + ep.failure + ')'}"
             tqdm.write(
-                f"{kind} seed {seed}: truth {truth} predicted {ep.predicted} -> "
-                f"{'OK' if ep.e2e_ok else 'fail (' + ep.failure + ')'} ({ep.seconds:.0f} s)",
+                f"{kind} seed {seed}: truth {truth} predicted {ep.predicted}{outcome} ({ep.seconds:.0f} s)",
                 file=sys.stderr,
             )
-            if ep.failure and args.sheet:
-                bad = next((i for i, (p, t) in enumerate(zip(ep.predicted, truth, strict=True)) if p != t), 0)
-                frames = clips[bad]
-                why = f"{ep.failure}: truth '{truth[bad]}' predicted '{ep.predicted[bad]}'; given truth: " + ", ".join(
-                    s.result for s in ep.given_true
-                )
-                tiles.append((frames[len(frames) // 2], third_true, third_e2e, why))
             _write(args, model_dir, episodes, len(kinds), tiles)  # after every episode: a stopped run keeps what it did
     print(summarise(episodes))
     if args.sheet and tiles:
