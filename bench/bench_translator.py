@@ -37,6 +37,26 @@ def _median_s(fn, repeats: int) -> float:
     return statistics.median(times)
 
 
+def _time_extractors(clip: np.ndarray, repeats: int) -> None:
+    """Print every extractor's frames per second on ``clip`` in each runtime (the runtimes alternate
+    per extractor, so both see the same machine noise)."""
+    print(
+        "\n| extractor | input px | onnxruntime frames/s | torch frames/s | onnxruntime / torch |\n|---|---|---|---|---|"
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, spec in EXTRACTORS.items():
+            net = load_backbone(name)
+            # a -handtuned extractor runs a second network on the hand window; an untuned one costs the same
+            hand_net = write_untuned(Path(tmp) / f"{spec.backbone}.pt", spec.backbone) if spec.tuned else None
+            rate = {}
+            for runtime in RUNTIMES:
+                ext = FeatureExtractor(name, batch_size=len(clip), net=net, runtime=runtime, hand_net=hand_net)
+                rate[runtime] = len(clip) / _median_s(lambda e=ext: e(clip), repeats)
+            size = f"{spec.image_size}" + (f" + {spec.hand} (hand)" if spec.hand else "")
+            ort, pt = rate["onnxruntime"], rate["torch"]
+            print(f"| {name} | {size} | {ort:.1f} | {pt:.1f} | {ort / pt:.2f} |")
+
+
 def _time_model(model_dir: Path, clip: np.ndarray, repeats: int) -> None:
     """Print the decode (greedy, beam 3) and end-to-end (each runtime) medians of one model folder on ``clip``."""
     from v2c_translator.evaluation import model_label
@@ -79,23 +99,7 @@ def main() -> None:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; clip of 30 frames 320x240 RGB")
 
     if not args.models_only:
-        print(
-            "\n| extractor | input px | onnxruntime frames/s | torch frames/s | onnxruntime / torch |\n|---|---|---|---|---|"
-        )
-        tmp = tempfile.TemporaryDirectory()
-        for name, spec in EXTRACTORS.items():
-            net = load_backbone(name)
-            # a -handtuned extractor runs a second network on the hand window; an untuned one costs the same
-            hand_net = write_untuned(Path(tmp.name) / f"{spec.backbone}.pt", spec.backbone) if spec.tuned else None
-            rate = {}
-            for runtime in RUNTIMES:  # the two runtimes alternate per extractor: the same machine noise for both
-                ext = FeatureExtractor(name, batch_size=30, net=net, runtime=runtime, hand_net=hand_net)
-                rate[runtime] = 30 / _median_s(lambda e=ext: e(clip), args.repeats)
-            size = f"{spec.image_size}" + (f" + {spec.hand} (hand)" if spec.hand else "")
-            ort, pt = rate["onnxruntime"], rate["torch"]
-            print(f"| {name} | {size} | {ort:.1f} | {pt:.1f} | {ort / pt:.2f} |")
-        tmp.cleanup()
-
+        _time_extractors(clip, args.repeats)
     for model_dir in args.model or [default_model_dir()]:
         _time_model(model_dir, clip, args.repeats)
 
