@@ -222,23 +222,27 @@ def test_watch_and_act_tables_and_classifies() -> None:
 
 def test_watch_and_act_verdict_needs_the_acting_hand_to_hold_and_placing_to_let_go() -> None:
     """A take passes only while the acting hand's grasp holds the object above the table (the
-    other hand holding it fails); a place or a transfer only once no hand holds it."""
+    other hand holding it fails; a two-hand take needs both); a place or a transfer only once no
+    hand holds it."""
     from v2c_bringup.watch_and_act import Observation, verdict
 
-    def obs(height: float, held_by: str, **kw: float) -> Observation:
+    def obs(height: float, *held_by: str, **kw: float) -> Observation:
         return Observation(height=height, tilt_deg=kw.pop("tilt", 2.0), grasp_distance=0.01, held_by=held_by, **kw)
 
-    assert verdict("take", "right", obs(0.12, "right"))[0]
-    assert not verdict("take", "right", obs(0.12, "left"))[0]  # the wrong hand took it
-    assert not verdict("pour", "left", obs(0.12, ""))[0]  # up there but not held: falling
-    assert not verdict("take", "right", obs(0.02, "right"))[0]  # held, still on the table
-    assert verdict("place", "right", obs(0.005, ""))[0]
-    assert not verdict("place", "right", obs(0.005, "right"))[0]  # still in the hand
-    assert not verdict("place", "right", obs(0.005, "", tilt=40.0))[0]  # toppled
-    assert verdict("transfer", "left", obs(0.03, "", target_offset=0.02, target_radius=0.06))[0]
-    assert not verdict("transfer", "left", obs(0.03, "left", target_offset=0.02, target_radius=0.06))[0]
-    assert not verdict("transfer", "left", obs(0.03, "", target_offset=0.09, target_radius=0.06))[0]
-    ok, figures = verdict("reach", "left", obs(0.0, ""))
+    right, left, both = ("right",), ("left",), ("right", "left")
+    assert verdict("take", right, obs(0.12, "right"))[0]
+    assert not verdict("take", right, obs(0.12, "left"))[0]  # the wrong hand took it
+    assert not verdict("pour", left, obs(0.12))[0]  # up there but not held: falling
+    assert not verdict("take", right, obs(0.02, "right"))[0]  # held, still on the table
+    assert verdict("carry", both, obs(0.2, "left", "right"))[0]
+    assert not verdict("carry", both, obs(0.2, "left"))[0]  # one of the two hands let go
+    assert verdict("place", right, obs(0.005))[0]
+    assert not verdict("place", right, obs(0.005, "right"))[0]  # still in the hand
+    assert not verdict("place", right, obs(0.005, tilt=40.0))[0]  # toppled
+    assert verdict("transfer", left, obs(0.03, target_offset=0.02, target_radius=0.06))[0]
+    assert not verdict("transfer", left, obs(0.03, "left", target_offset=0.02, target_radius=0.06))[0]
+    assert not verdict("transfer", left, obs(0.03, target_offset=0.09, target_radius=0.06))[0]
+    ok, figures = verdict("reach", left, obs(0.0))
     assert ok and figures == {"grasp_distance": 0.01}
 
 

@@ -11,9 +11,9 @@ for what the arm hides); each command starts where the last ended. The
 simulator judges every step:
 
 * reach: the acting hand within 3 cm of a grasp frame of the object;
-* take, carry, hold, pour: the object held by the acting hand (fixed to its palm by the
-  simulator's grasp, which needs the fingers pinching it) at least 5 cm above the table when the
-  command ends: the other hand holding it fails;
+* take, carry, hold, pour: the object held by the acting hand (both, for bothhand; fixed to its
+  palm by the simulator's grasp, which needs the fingers pinching it) at least 5 cm above the
+  table when the command ends: the other hand holding it fails;
 * place: the object resting on the table, upright (tilt < 15°), let go;
 * transfer: the object inside the target's footprint, let go.
 
@@ -152,18 +152,18 @@ class Observation:
     """Its up axis from the world's vertical (degrees)."""
     grasp_distance: float
     """The acting hand's grasp point to the object's nearest grasp frame (m)."""
-    held_by: str
-    """The hand whose grasp constraint fixes the object to its palm ("left", "right"), "" for none."""
+    held_by: tuple[str, ...]
+    """The hands whose grasp constraints fix the object to their palms ("left", "right"; none: ())."""
     target_offset: float | None = None
     """Horizontal distance from the object to the target's centre (m); None without a target."""
     target_radius: float | None = None
     """Half the target's smaller footprint side (m)."""
 
 
-def verdict(verb: str, side: str, obs: Observation) -> tuple[bool, dict[str, float]]:
-    """The simulator's verdict on one step of ``verb`` by the ``side`` hand (see the module doc),
-    and the figures it rests on."""
-    held = obs.held_by == side
+def verdict(verb: str, sides: tuple[str, ...], obs: Observation) -> tuple[bool, dict[str, float]]:
+    """The simulator's verdict on one step of ``verb`` by the ``sides`` hands (one, or both for
+    ``bothhand``; see the module doc), and the figures it rests on."""
+    held = set(sides) <= set(obs.held_by)
     if verb == "reach":
         return obs.grasp_distance <= 0.03, {"grasp_distance": obs.grasp_distance}
     if verb == "place":
@@ -177,7 +177,8 @@ def verdict(verb: str, side: str, obs: Observation) -> tuple[bool, dict[str, flo
 
 def observe(scene: Any, plant: Any, grasps: Any, side: str, obj: str, target: str | None) -> Observation:
     """Read an :class:`Observation` of ``obj`` (and ``target``) from the simulated scene, the
-    robot ``plant`` and its grasp constraints ``grasps`` (:class:`v2c_sim.grasp.Grasps`)."""
+    robot ``plant`` and its grasp constraints ``grasps`` (:class:`v2c_sim.grasp.Grasps`); the
+    grasp distance is the ``side`` hand's."""
     from robot_description.catalog import CATALOG
     from v2c_executor.evaluate import TABLE_TOP, grasp_distance
 
@@ -192,7 +193,7 @@ def observe(scene: Any, plant: Any, grasps: Any, side: str, obj: str, target: st
         height=float(pose[2, 3]) - TABLE_TOP,
         tilt_deg=float(np.degrees(np.arccos(np.clip(pose[2, 2], -1.0, 1.0)))),
         grasp_distance=grasp_distance(CATALOG[obj], scene.objects[obj].scale, pose, hand),
-        held_by=next((s for s in ("left", "right") if grasps.held(s) == body), ""),
+        held_by=tuple(s for s in ("left", "right") if grasps.held(s) == body),
         target_offset=offset,
         target_radius=radius,
     )
@@ -251,9 +252,8 @@ def execute(
             # though an orange stands there too); else the first object they name (required: there)
             obj = next(n for n in (status.object, *plan.objects) if n in plan.objects and n in scene.objects)
             target = next((n for n in (status.target, *plan.targets) if n in plan.targets and n in scene.objects), None)
-            acting = plan.sides[0]
             ok, judge = (
-                verdict(plan.primitive, acting, observe(scene, plant, sim.grasps, acting, obj, target))
+                verdict(plan.primitive, plan.sides, observe(scene, plant, sim.grasps, plan.sides[0], obj, target))
                 if result == "ok"
                 else (False, {})
             )
