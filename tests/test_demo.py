@@ -223,10 +223,10 @@ def test_watch_and_act_tables_and_classifies() -> None:
 def test_watch_and_act_verdict_needs_the_acting_hand_to_hold_and_placing_to_let_go() -> None:
     """A take passes only while the acting hand's grasp holds the object above the table (the
     other hand holding it fails; a two-hand take needs both); a place or a transfer only once no
-    hand holds it."""
+    hand holds it; a pour only into the container the true words name."""
     from v2c_bringup.watch_and_act import Observation, verdict
 
-    def obs(height: float, *held_by: str, **kw: float) -> Observation:
+    def obs(height: float, *held_by: str, **kw: float | bool) -> Observation:
         return Observation(height=height, tilt_deg=kw.pop("tilt", 2.0), grasp_distance=0.01, held_by=held_by, **kw)
 
     right, left, both = ("right",), ("left",), ("right", "left")
@@ -242,6 +242,8 @@ def test_watch_and_act_verdict_needs_the_acting_hand_to_hold_and_placing_to_let_
     assert verdict("transfer", left, obs(0.03, target_offset=0.02, target_radius=0.06))[0]
     assert not verdict("transfer", left, obs(0.03, "left", target_offset=0.02, target_radius=0.06))[0]
     assert not verdict("transfer", left, obs(0.03, target_offset=0.09, target_radius=0.06))[0]
+    assert verdict("pour", right, obs(0.15, "right"))[0]
+    assert not verdict("pour", right, obs(0.15, "right", target_named=False))[0]  # into the wrong container
     ok, figures = verdict("reach", left, obs(0.0))
     assert ok and figures == {"grasp_distance": 0.01}
 

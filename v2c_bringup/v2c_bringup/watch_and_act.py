@@ -11,10 +11,11 @@ for what the arm hides); each command starts where the last ended. The
 simulator judges every step:
 
 * reach: the acting hand within 3 cm of a grasp frame of the object;
-* take, carry, hold, pour: the object held by the acting hand (both, for bothhand; fixed to its
+* take, carry, hold: the object held by the acting hand (both, for bothhand; fixed to its
   palm by the simulator's grasp, which needs the fingers pinching it) at least 5 cm above the
   table when the command ends: the other hand holding it fails;
 * place: the object resting on the table, upright (tilt < 15°), let go;
+* pour: as take, and the target the executor poured into (its status's) is the one the true words name;
 * transfer: the object inside the target's footprint, let go.
 
 The object (and target) judged is the one the executor acted on (its status's ``object``) when the
@@ -158,6 +159,9 @@ class Observation:
     """Horizontal distance from the object to the target's centre (m); None without a target."""
     target_radius: float | None = None
     """Half the target's smaller footprint side (m)."""
+    target_named: bool = True
+    """The executor acted towards a target the true words name (False: it poured or put the object
+    into another one)."""
 
 
 def verdict(verb: str, sides: tuple[str, ...], obs: Observation) -> tuple[bool, dict[str, float]]:
@@ -171,14 +175,20 @@ def verdict(verb: str, sides: tuple[str, ...], obs: Observation) -> tuple[bool, 
         return abs(obs.height) < 0.02 and obs.tilt_deg < 15.0 and not obs.held_by, figures
     if verb == "transfer" and obs.target_offset is not None and obs.target_radius is not None:
         figures = {"offset_from_target": obs.target_offset, "held": float(bool(obs.held_by))}
-        return obs.target_offset < obs.target_radius and not obs.held_by, figures
-    return obs.height >= TABLE_CLEARANCE and held, {"height": obs.height, "held_by_acting_hand": float(held)}
+        return obs.target_offset < obs.target_radius and not obs.held_by and obs.target_named, figures
+    figures = {"height": obs.height, "held_by_acting_hand": float(held)}
+    if verb == "pour":
+        figures["target_named"] = float(obs.target_named)
+        return obs.height >= TABLE_CLEARANCE and held and obs.target_named, figures
+    return obs.height >= TABLE_CLEARANCE and held, figures
 
 
-def observe(scene: Any, plant: Any, grasps: Any, side: str, obj: str, target: str | None) -> Observation:
+def observe(
+    scene: Any, plant: Any, grasps: Any, side: str, obj: str, target: str | None, target_named: bool = True
+) -> Observation:
     """Read an :class:`Observation` of ``obj`` (and ``target``) from the simulated scene, the
     robot ``plant`` and its grasp constraints ``grasps`` (:class:`v2c_sim.grasp.Grasps`); the
-    grasp distance is the ``side`` hand's."""
+    grasp distance is the ``side`` hand's; ``target_named`` as in :class:`Observation`."""
     from robot_description.catalog import CATALOG
     from v2c_executor.evaluate import TABLE_TOP, grasp_distance
 
@@ -196,6 +206,7 @@ def observe(scene: Any, plant: Any, grasps: Any, side: str, obj: str, target: st
         held_by=tuple(s for s in ("left", "right") if grasps.held(s) == body),
         target_offset=offset,
         target_radius=radius,
+        target_named=target_named,
     )
 
 
@@ -252,8 +263,11 @@ def execute(
             # though an orange stands there too); else the first object they name (required: there)
             obj = next(n for n in (status.object, *plan.objects) if n in plan.objects and n in scene.objects)
             target = next((n for n in (status.target, *plan.targets) if n in plan.targets and n in scene.objects), None)
+            named = not plan.targets or status.target in plan.targets  # poured into the cup the words name
             ok, judge = (
-                verdict(plan.primitive, plan.sides, observe(scene, plant, sim.grasps, plan.sides[0], obj, target))
+                verdict(
+                    plan.primitive, plan.sides, observe(scene, plant, sim.grasps, plan.sides[0], obj, target, named)
+                )
                 if result == "ok"
                 else (False, {})
             )
