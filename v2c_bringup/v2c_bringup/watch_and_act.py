@@ -160,8 +160,9 @@ class Observation:
     target_radius: float | None = None
     """Half the target's smaller footprint side (m)."""
     target_named: bool = True
-    """The executor acted towards a target the true words name (False: it poured or put the object
-    into another one)."""
+    """The executor acted towards a target the true words name (False: it poured into another one).
+    A pour needs it: the simulator does not follow the poured content; a transfer is judged by where
+    the object lies."""
 
 
 def verdict(verb: str, sides: tuple[str, ...], obs: Observation) -> tuple[bool, dict[str, float]]:
@@ -175,7 +176,7 @@ def verdict(verb: str, sides: tuple[str, ...], obs: Observation) -> tuple[bool, 
         return abs(obs.height) < 0.02 and obs.tilt_deg < 15.0 and not obs.held_by, figures
     if verb == "transfer" and obs.target_offset is not None and obs.target_radius is not None:
         figures = {"offset_from_target": obs.target_offset, "held": float(bool(obs.held_by))}
-        return obs.target_offset < obs.target_radius and not obs.held_by and obs.target_named, figures
+        return obs.target_offset < obs.target_radius and not obs.held_by, figures
     figures = {"height": obs.height, "held_by_acting_hand": float(held)}
     if verb == "pour":
         figures["target_named"] = float(obs.target_named)
