@@ -214,10 +214,14 @@ def test_watch_and_act_tables_and_classifies() -> None:
     for e in (a, b, c):
         e.failure = classify(e)
     table = summarise([a, b, c])
-    assert "| single command | 2 | 2/2 (100%) | 1/2 (50%) | 1/2 (50%) | 0 / 1 / 0 |" in table
-    assert "| 2–4-step tasks | 1 | 0/1 (0%) | 1/1 (100%) | 0/1 (0%) | 1 / 0 / 0 |" in table
+    assert "| single command | 2 | 2/2 (100%) | 2/2 (100%) | 1/2 (50%) | 1/2 (50%) | 0 / 1 / 0 |" in table
+    assert "| 2–4-step tasks | 1 | 0/1 (0%) | 0/1 (0%) | 1/1 (100%) | 0/1 (0%) | 1 / 0 / 0 |" in table
     d = Episode("single", 4, 4, ["righthand take cup"], ["righthand take egg"], False, failure="translation")
-    assert "| single command | 1 | 0/1 (0%) | — | — | 1 / — / — |" in summarise([d])  # translated only
+    assert "| single command | 1 | 0/1 (0%) | 0/1 (0%) | — | — | 1 / — / — |" in summarise([d])  # translated only
+    # grounded in the robot's view, the command came out right where the decoder's alone did not
+    e = Episode("single", 5, 5, ["righthand take cup"], ["righthand take cup"], True, [ok], [ok])
+    e.decoded = ["righthand take bowl"]
+    assert "| single command | 1 | 1/1 (100%) | 0/1 (0%) | 1/1 (100%) | 1/1 (100%) | 0 / 0 / 0 |" in summarise([e])
 
 
 def test_watch_and_act_verdict_needs_the_acting_hand_to_hold_and_placing_to_let_go() -> None:
@@ -255,9 +259,9 @@ def test_watch_and_act_translate_only_runs_no_robot(untrained_model: Path, tmp_p
     cmd = ["watch-and-act", "--episodes", "0", "--tasks", "1", "--translate-only", "--model", str(untrained_model)]
     res = subprocess.run([str(exe), *cmd, "--json", str(js)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 0, res.stdout + res.stderr
-    assert "| 2–4-step tasks | 1 | 0/1 (0%) | — | — | 1 / — / — |" in res.stdout
+    assert "| 2–4-step tasks | 1 | 0/1 (0%) | 0/1 (0%) | — | — | 1 / — / — |" in res.stdout
     (ep,) = json.loads(js.read_text())["episodes"]
-    assert ep["kind"] == "multi" and 2 <= len(ep["truth"]) == len(ep["predicted"]) <= 4
+    assert ep["kind"] == "multi" and 2 <= len(ep["truth"]) == len(ep["predicted"]) == len(ep["decoded"]) <= 4
     assert ep["given_true"] == ep["end_to_end"] == [] and ep["failure"] == "translation"
 
 

@@ -116,12 +116,59 @@ def _frame(rng: np.random.Generator, h: int = 120, w: int = 160) -> np.ndarray:
 # ------------------------------------------------------------------------------------ headless bag
 
 
+def _offline(model: Path, tmp_path: Path, *args: str) -> list[dict[str, str]]:
+    """The bag's clips as lossless PNG folders through the offline v2c-translate (its JSON records)."""
+    from v2c_translator.bag import read_clips
+
+    folders = []
+    for clip_id, frames in read_clips(BAG):
+        d = tmp_path / "frames" / clip_id
+        if not d.is_dir():
+            d.mkdir(parents=True)
+            for i, f in enumerate(frames):
+                cv2.imwrite(str(d / f"{i:05d}.png"), cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+        folders.append(str(d))
+    out = tmp_path / "offline.json"
+    res = subprocess.run(
+        [BIN / "v2c-translate", "--model", str(model), "--json", str(out), *args, *folders],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert res.returncode == 0, res.stderr
+    return json.loads(out.read_text())
+
+
+def _play_bag(probe, statuses: list, ros_domain: int, tr) -> list[dict[str, str]]:
+    """Play the fixture bag into the running translator ``tr``; its per-clip reports."""
+    n = len(INDEX["clips"])
+    player = subprocess.Popen(
+        [BIN / "v2c-bag", "play", str(BAG), "--wait-subscribers", "30", "--delay", "2"],
+        env=ros_env(ros_domain),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    try:
+        done = probe.spin_until(lambda: len(_reports(statuses)) >= n, 120)
+        assert player.wait(60) == 0
+    finally:
+        if player.poll() is None:
+            player.kill()
+    reports = _reports(statuses)
+    assert done, (reports, tr.output(), player.stdout.read())
+    assert [r["clip"] for r in reports] == [c["clip"] for c in INDEX["clips"]]
+    for r, c in zip(reports, INDEX["clips"], strict=True):
+        assert r["outcome"] == "translated" and r["reason"] == "clip_end", r
+        assert int(r["frames"]) == c["frames"] and r["dropped"] == "0" and r["bad_frames"] == "0", r
+    return reports
+
+
 def test_bag_through_translator_equals_offline_translate(
     start_node, probe, tmp_path, untrained_model, ros_domain
 ) -> None:
     """Every clip of the committed bag, played into the translator process, gives the command the
     offline v2c-translate gives for the same frames, and the one recorded in the fixture index."""
-    from v2c_translator.bag import read_clips
     from v2c_translator.inference import model_key
 
     model = COMMITTED_MODEL if (COMMITTED_MODEL / "config.json").is_file() else untrained_model
@@ -131,54 +178,62 @@ def test_bag_through_translator_equals_offline_translate(
     )
     expected = INDEX["expected"][key]
     clip_ids = [c["clip"] for c in INDEX["clips"]]
-
-    # offline reference: the bag's frames as lossless PNG folders through v2c-translate
-    folders = []
-    for clip_id, frames in read_clips(BAG):
-        d = tmp_path / "frames" / clip_id
-        d.mkdir(parents=True)
-        for i, f in enumerate(frames):
-            cv2.imwrite(str(d / f"{i:05d}.png"), cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
-        folders.append(str(d))
-    out = tmp_path / "offline.json"
-    res = subprocess.run(
-        [BIN / "v2c-translate", "--model", str(model), "--json", str(out), *folders],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert res.returncode == 0, res.stderr
-    offline = {r["clip"]: r["command"] for r in json.loads(out.read_text())}
+    offline = {r["clip"]: r["command"] for r in _offline(model, tmp_path)}
     assert list(offline) == clip_ids
 
     tr = _start_translator(start_node, model)
     commands = probe.collect(String, topics.COMMAND, topics.RELIABLE_QOS)
     statuses = probe.collect(DiagnosticArray, topics.TRANSLATOR_STATUS, topics.RELIABLE_QOS)
     assert probe.spin_until(lambda: probe.node.count_publishers(topics.COMMAND) > 0, 30)
-    player = subprocess.Popen(
-        [BIN / "v2c-bag", "play", str(BAG), "--wait-subscribers", "30", "--delay", "2"],
-        env=ros_env(ros_domain),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    )
-    try:
-        done = probe.spin_until(lambda: len(_reports(statuses)) >= len(clip_ids), 120)
-        assert player.wait(60) == 0
-    finally:
-        if player.poll() is None:
-            player.kill()
-    reports = _reports(statuses)
-    assert done, (reports, tr.output(), player.stdout.read())
-    assert [r["clip"] for r in reports] == clip_ids
-    for r, c in zip(reports, INDEX["clips"], strict=True):
-        assert r["outcome"] == "translated" and r["reason"] == "clip_end", r
-        assert int(r["frames"]) == c["frames"] and r["dropped"] == "0" and r["bad_frames"] == "0", r
+    reports = _play_bag(probe, statuses, ros_domain, tr)
     online = {r["clip"]: r["command"] for r in reports}
+    assert all(r["ungrounded"] == "" for r in reports)  # no objects seen: nothing grounded
     assert probe.spin_until(lambda: len(commands) >= len(clip_ids), 10)
     assert [m.data for m in commands] == [online[c] for c in clip_ids]
     assert online == offline
     assert online == {c: expected[c] for c in clip_ids}
+    assert tr.running()
+
+
+SEEN = ("spoon", "spatula", "bowl", "orange", "table")
+"""What the grounding test's robot sees: the committed model's commands for two of the bag's clips
+name something else (an egg, a juicer)."""
+
+
+def test_commands_are_grounded_in_the_objects_the_vision_node_reports(start_node, probe, tmp_path, ros_domain) -> None:
+    """With objects on /v2c/objects, a command naming none of them is re-decoded among them: the
+    node publishes what the offline v2c-translate --objects gives, reports the decoder's own command
+    as ``ungrounded``, and every command it publishes names only seen objects (or nothing)."""
+    from visualization_msgs.msg import MarkerArray
+
+    from v2c_translator.grounding import unseen
+    from v2c_vision.core import DetectedObject
+    from v2c_vision.markers import objects_to_markers
+
+    offline = _offline(COMMITTED_MODEL, tmp_path, "--objects", ",".join(SEEN), "--min-ratio", "1e-9")
+    grounded = [r for r in offline if r.get("ungrounded")]
+    assert grounded, f"the committed model names only {SEEN} here: the test grounds nothing ({offline})"
+
+    tr = _start_translator(start_node, COMMITTED_MODEL, "grounding_min_ratio:=1e-9")
+    statuses = probe.collect(DiagnosticArray, topics.TRANSLATOR_STATUS, topics.RELIABLE_QOS)
+    pub = probe.node.create_publisher(MarkerArray, topics.OBJECTS, topics.RELIABLE_QOS)
+    objects = [
+        DetectedObject(k, name, "box", np.array([0.5, 0.1 * k, 1.0]), np.eye(3), np.full(3, 0.08), 1.0, 500)
+        for k, name in enumerate(SEEN)
+    ]
+
+    def seen_by_node() -> bool:
+        pub.publish(objects_to_markers(objects))
+        return any(status_values(a).get("seen_objects") == ",".join(sorted(SEEN)) for a in statuses)
+
+    assert probe.spin_until(seen_by_node, 30), tr.output()
+    reports = _play_bag(probe, statuses, ros_domain, tr)
+    assert [(r["command"], r["ungrounded"]) for r in reports] == [
+        (r["command"], r.get("ungrounded", "")) for r in offline
+    ]
+    for r in reports:
+        assert unseen(r["command"], SEEN) is None, r  # names only what the robot sees
+    assert int(reports[-1]["total_grounded"]) == len(grounded)
     assert tr.running()
 
 

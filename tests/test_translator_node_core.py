@@ -176,6 +176,7 @@ def test_second_clip_end_flushes_a_pending_one() -> None:
 class _Tr:
     text: str
     confidence: float
+    ungrounded: str = ""
 
 
 def _extract(frames: np.ndarray) -> np.ndarray:

@@ -630,6 +630,29 @@ def lookup(words: str) -> ObjectSpec:
     raise KeyError(f"no catalog object is called {words!r}; known: {sorted(CATALOG)}")
 
 
+def _objects_by_command_name() -> dict[str, tuple[str, ...]]:
+    out: dict[str, tuple[str, ...]] = {}
+    for spec in (*CATALOG.values(), TABLE):
+        for name in spec.command_names:
+            out[name] = (*out.get(name, ()), spec.name)
+    return out
+
+
+OBJECTS_BY_COMMAND_NAME: dict[str, tuple[str, ...]] = _objects_by_command_name()
+"""Every name commands use for a robot-world object (and the table) → the objects it names, e.g.
+``milk`` → ``("milk box",)``, ``fruit`` → ``("apple", "orange", "lemon")``."""
+
+
+def objects_named(words: tuple[str, ...]) -> tuple[str, ...]:
+    """Robot-world objects (:data:`CATALOG` and the table) that a command's object or target words
+    name: the whole phrase (``milk box``, ``fruit``), else the last of its words that names one
+    (``pan handle`` → pan, ``milk cap`` → milk box: the object the part belongs to); empty if none."""
+    for key in (" ".join(words), *reversed(words)):
+        if key in OBJECTS_BY_COMMAND_NAME:
+            return OBJECTS_BY_COMMAND_NAME[key]
+    return ()
+
+
 def generate_urdfs() -> dict[Path, str]:
     """URDF text of every catalog object and the table, by output path."""
     return {spec.urdf: robot.xml() for spec, robot in (*_BUILT.values(), _TABLE_BUILT)}

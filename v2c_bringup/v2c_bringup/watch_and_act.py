@@ -7,7 +7,10 @@ in an executor scene holding the task's objects: once with the true commands (ex
 true command) and once with the predicted ones (end to end; the same run when every prediction is
 exact). Before each command the executor sees the scene only through its head camera (rendered,
 then the vision core's ``detect_objects`` and, as in the vision node, :class:`v2c_vision.memory.ObjectMemory`
-for what the arm hides); each command starts where the last ended. The
+for what the arm hides); each command starts where the last ended. As the translator node does,
+each clip's command is grounded in what the robot sees before its step (a command naming an
+object it does not see is replaced by the most probable one naming what it sees,
+:mod:`v2c_translator.grounding`; ``--no-ground``: the decoder's commands as they are). The
 simulator judges every step:
 
 * reach: the acting hand within 3 cm of a grasp frame of the object;
@@ -25,11 +28,12 @@ hold more than one; else the first object the true words name, which the scene a
 A failed episode is classified by its first failing cause: ``translation`` (a prediction differs),
 ``perception`` (the executor refused for want of a seen object), ``execution`` (otherwise).
 Prints a Markdown table, writes ``--json`` and a contact sheet of failures (``--sheet``).
-``--translate-only`` renders and translates the same demonstrations without running the robot:
-the translation column alone, in a few seconds an episode, to compare translator models.
+``--translate-only`` renders and translates the same demonstrations without running the robot
+(grounded in the robot's first view of its scene, for every step): the translation columns alone,
+in a few seconds an episode, to compare translator models.
 
     v2c-eval watch-and-act [--episodes N] [--tasks M] [--seed S] [--model DIR] [--json PATH] [--sheet PNG]
-                           [--translate-only]
+                           [--translate-only] [--no-ground]
 """
 
 from __future__ import annotations
@@ -39,6 +43,7 @@ import json
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -107,7 +112,9 @@ class StepOutcome:
 
 @dataclass
 class Episode:
-    """One demonstration evaluated end to end."""
+    """One demonstration evaluated end to end: ``predicted`` are the commands the robot was given
+    (grounded in what it saw, :mod:`v2c_translator.grounding`, unless ``--no-ground``),
+    ``decoded`` the decoder's own from the video alone; ``exact`` compares ``predicted``."""
 
     kind: str
     seed: int
@@ -119,6 +126,7 @@ class Episode:
     end_to_end: list[StepOutcome] = field(default_factory=list)
     failure: str = ""
     seconds: float = 0.0
+    decoded: list[str] = field(default_factory=list)
 
     @property
     def true_ok(self) -> bool:
@@ -211,73 +219,124 @@ def observe(
     )
 
 
-def execute(
-    commands: list[str], truth: list[str], robot_seed: int, max_time: float
-) -> tuple[list[StepOutcome], np.ndarray]:
-    """Run ``commands`` one after the other in the executor scene of ``truth``'s objects; each
-    step judged against the step of ``truth`` it stands for. Returns the outcomes and a
-    third-person view of the final state."""
-    from robot_description import humanoid as H
-    from v2c_common.language import parse
-    from v2c_executor.executor import Executor
-    from v2c_executor.lexicon import map_command
-    from v2c_executor.robots import default_spec
-    from v2c_executor.sim_plant import SimPlant
-    from v2c_executor.wbc.model import KinematicModel
-    from v2c_sim.camera import Camera, CameraConfig, look_at
-    from v2c_sim.plant import PlantConfig
-    from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y, SceneConfig, build_scene
-    from v2c_vision.core import detect_in_frame
-    from v2c_vision.memory import ObjectMemory
+Choose = Callable[[int, frozenset[str]], str]
+"""The command of step ``k`` of a task, given the catalog names of the objects the robot sees before it."""
 
-    required, side = executor_objects(tuple(truth))
-    config = SceneConfig(
-        num_objects=len(required) + 2,
-        required=required,
-        required_y=HAND_SIDE_Y.get(side),
-        required_y_of=tuple((n, HAND_SIDE_Y[s]) for n, s in object_sides(tuple(truth)).items()),
-        required_gap=HAND_ROOM,
-        num_distractors=1,
-        tool_holder=holder_tool(tuple(truth)),
-        plant=PlantConfig(omega_dt=0.3),
-    )
-    outcomes: list[StepOutcome] = []
-    with build_scene(robot_seed, config) as scene:
-        plant = scene.robot
-        robot = KinematicModel(default_spec())
-        sim = SimPlant(plant, robot)
-        ex = Executor(robot, sim)
-        camera = Camera(scene.world)
-        memory = ObjectMemory()  # as the vision node: what the arm hides after a step is not forgotten
-        for text, true_text in zip(commands, truth, strict=True):
-            frame = camera.render(plant.frame_pose(H.HEAD_CAMERA))
-            ex.set_objects(memory.update_from_frame(detect_in_frame(frame), frame))
-            n_before = len(ex.history)
-            ex.submit(text)
-            t_end = scene.world.time + max_time
-            while ex.busy and scene.world.time < t_end:
-                ex.tick()
-            status = ex.history[-1] if len(ex.history) > n_before else ex.status
-            result = status.result or ("timeout" if ex.busy else status.state)
-            plan = map_command(parse(true_text))
-            # what the executor acted on, where the true words name it (fruit: the apple it took,
-            # though an orange stands there too); else the first object they name (required: there)
-            obj = next(n for n in (status.object, *plan.objects) if n in plan.objects and n in scene.objects)
-            target = next((n for n in (status.target, *plan.targets) if n in plan.targets and n in scene.objects), None)
-            named = not plan.targets or status.target in plan.targets  # poured into the cup the words name
-            ok, judge = (
-                verdict(
-                    plan.primitive, plan.sides, observe(scene, plant, sim.grasps, plan.sides[0], obj, target, named)
-                )
-                if result == "ok"
-                else (False, {})
+
+class RobotTrial:
+    """The executor scene of a task's true commands (a context manager): the humanoid in a
+    scene holding the task's objects, its executor, and what its head camera sees."""
+
+    def __init__(self, truth: Sequence[str], robot_seed: int):
+        from v2c_sim.plant import PlantConfig
+        from v2c_sim.scene import HAND_ROOM, HAND_SIDE_Y, SceneConfig
+
+        required, side = executor_objects(tuple(truth))
+        self.seed = robot_seed
+        self.config = SceneConfig(
+            num_objects=len(required) + 2,
+            required=required,
+            required_y=HAND_SIDE_Y.get(side),
+            required_y_of=tuple((n, HAND_SIDE_Y[s]) for n, s in object_sides(tuple(truth)).items()),
+            required_gap=HAND_ROOM,
+            num_distractors=1,
+            tool_holder=holder_tool(tuple(truth)),
+            plant=PlantConfig(omega_dt=0.3),
+        )
+
+    def __enter__(self) -> RobotTrial:
+        from v2c_executor.executor import Executor
+        from v2c_executor.robots import default_spec
+        from v2c_executor.sim_plant import SimPlant
+        from v2c_executor.wbc.model import KinematicModel
+        from v2c_sim.camera import Camera
+        from v2c_sim.scene import build_scene
+        from v2c_vision.memory import ObjectMemory
+
+        self._scene_cm = build_scene(self.seed, self.config)
+        self.scene = self._scene_cm.__enter__()
+        self.plant = self.scene.robot
+        self.sim = SimPlant(self.plant, KinematicModel(default_spec()))
+        self.executor = Executor(self.sim.robot, self.sim)
+        self.camera = Camera(self.scene.world)
+        self.memory = ObjectMemory()  # as the vision node: what the arm hides after a step is not forgotten
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._scene_cm.__exit__(*exc)
+
+    def look(self) -> frozenset[str]:
+        """Render the head camera, update the executor's objects as the vision node would; the
+        catalog names of the objects it now knows."""
+        from robot_description import humanoid as H
+        from v2c_vision.core import detect_in_frame
+
+        frame = self.camera.render(self.plant.frame_pose(H.HEAD_CAMERA))
+        objects = self.memory.update_from_frame(detect_in_frame(frame), frame)
+        self.executor.set_objects(objects)
+        return frozenset(o.name for o in objects)
+
+    def run(self, text: str, true_text: str, max_time: float) -> StepOutcome:
+        """Execute ``text`` (at most ``max_time`` simulated seconds) and judge it as ``true_text``."""
+        from v2c_common.language import parse
+        from v2c_executor.lexicon import map_command
+
+        ex, scene = self.executor, self.scene
+        n_before = len(ex.history)
+        ex.submit(text)
+        t_end = scene.world.time + max_time
+        while ex.busy and scene.world.time < t_end:
+            ex.tick()
+        status = ex.history[-1] if len(ex.history) > n_before else ex.status
+        result = status.result or ("timeout" if ex.busy else status.state)
+        plan = map_command(parse(true_text))
+        # what the executor acted on, where the true words name it (fruit: the apple it took,
+        # though an orange stands there too); else the first object they name (required: there)
+        obj = next(n for n in (status.object, *plan.objects) if n in plan.objects and n in scene.objects)
+        target = next((n for n in (status.target, *plan.targets) if n in plan.targets and n in scene.objects), None)
+        named = not plan.targets or status.target in plan.targets  # poured into the cup the words name
+        ok, judge = (
+            verdict(
+                plan.primitive,
+                plan.sides,
+                observe(scene, self.plant, self.sim.grasps, plan.sides[0], obj, target, named),
             )
-            outcomes.append(StepOutcome(text, result, status.reason, ok, judge))
-            if ex.busy:  # timed out: the rest would start from an unknown state
+            if result == "ok"
+            else (False, {})
+        )
+        return StepOutcome(text, result, status.reason, ok, judge)
+
+    def third_person(self) -> np.ndarray:
+        """A 320×240 RGB view of the scene from beside the robot."""
+        from v2c_sim.camera import Camera, CameraConfig, look_at
+
+        view = Camera(self.scene.world, CameraConfig(width=320, height=240, fov_y_deg=50.0))
+        return view.render(look_at(np.array([0.9, -2.1, 1.8]), np.array([0.35, 0.0, 1.1]))).rgb
+
+
+def execute(
+    choose: Choose, truth: Sequence[str], robot_seed: int, max_time: float
+) -> tuple[list[StepOutcome], np.ndarray, list[frozenset[str]]]:
+    """Run the commands ``choose`` gives one after the other in the executor scene of ``truth``'s
+    objects (:class:`RobotTrial`); each step judged against the step of ``truth`` it stands for.
+    Returns the outcomes, a third-person view of the final state, and what the robot saw before
+    each step (a step that times out ends the run: the rest would start from an unknown state)."""
+    outcomes: list[StepOutcome] = []
+    seen: list[frozenset[str]] = []
+    with RobotTrial(truth, robot_seed) as trial:
+        for k, true_text in enumerate(truth):
+            seen.append(trial.look())
+            outcomes.append(trial.run(choose(k, seen[-1]), true_text, max_time))
+            if trial.executor.busy:
                 break
-        view = Camera(scene.world, CameraConfig(width=320, height=240, fov_y_deg=50.0))
-        third = view.render(look_at(np.array([0.9, -2.1, 1.8]), np.array([0.35, 0.0, 1.1]))).rgb
-    return outcomes, third
+        third = trial.third_person()
+    return outcomes, third, seen
+
+
+def first_view(truth: Sequence[str], robot_seed: int) -> frozenset[str]:
+    """What the robot sees before the first command of ``truth`` (its scene built, nothing run)."""
+    with RobotTrial(truth, robot_seed) as trial:
+        return trial.look()
 
 
 def classify(ep: Episode) -> str:
@@ -294,10 +353,12 @@ def classify(ep: Episode) -> str:
 
 def summarise(episodes: list[Episode]) -> str:
     """Markdown table: one row per kind (single command, multi-step), rates in %; "—" in the
-    execution columns of a kind whose episodes were only translated (``--translate-only``)."""
+    execution columns of a kind whose episodes were only translated (``--translate-only``). The
+    decoder's own exact match is beside the commands the robot was given (grounded)."""
     rows = [
-        "| episodes | n | translation exact match | execution given true command | end to end | failures: translation / perception / execution |",
-        "|---|---:|---:|---:|---:|---|",
+        "| episodes | n | translation exact match | the decoder alone | execution given true command | end to end "
+        "| failures: translation / perception / execution |",
+        "|---|---:|---:|---:|---:|---:|---|",
     ]
     for kind in ("single", "multi"):
         eps = [e for e in episodes if e.kind == kind]
@@ -312,6 +373,7 @@ def summarise(episodes: list[Episode]) -> str:
         ran = any(e.given_true for e in eps)
         rows.append(
             f"| {'single command' if kind == 'single' else '2–4-step tasks'} | {n} | {pct(sum(e.exact for e in eps))} | "
+            f"{pct(sum((e.decoded or e.predicted) == e.truth for e in eps))} | "
             f"{pct(sum(e.true_ok for e in eps)) if ran else '—'} | {pct(sum(e.e2e_ok for e in eps)) if ran else '—'} | "
             f"{causes.count('translation')} / {causes.count('perception') if ran else '—'} / "
             f"{causes.count('execution') if ran else '—'} |"
@@ -378,6 +440,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="render and translate the demonstrations, do not run the robot (the translation column only)",
     )
+    ap.add_argument(
+        "--no-ground",
+        action="store_true",
+        help="publish the decoder's commands as they are, not grounded in what the robot sees",
+    )
     args = ap.parse_args(argv)
     n_multi = args.episodes // 3 if args.tasks is None else args.tasks
     if args.episodes < 0 or n_multi < 0 or args.episodes + n_multi == 0:
@@ -387,6 +454,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from v2c_bringup.demo import _model_problem
     from v2c_translator.dataset.loader import read_clip_frames
+    from v2c_translator.grounding import GroundingConfig
     from v2c_translator.inference import Translator
     from v2c_translator.translate_cli import default_model_dir
 
@@ -396,6 +464,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"v2c-eval watch-and-act: {problem}", file=sys.stderr)
         return 2
     translator = Translator.load(model_dir)
+    grounding = GroundingConfig(enabled=not args.no_ground)
     if not translator.config.get("trained", True):
         print(f"NOTE: {model_dir} is an UNTRAINED model: its commands are meaningless", file=sys.stderr)
     look = model_corpus_config(model_dir) or "standard"  # demonstrations like the model's training clips
@@ -412,16 +481,34 @@ def main(argv: list[str] | None = None) -> int:
             truth = list(demo.commands)  # the generator may have replaced a command it could not show
             ep = Episode(kind, seed, seed, truth)
             clips = [read_clip_frames(demo.video, c.start, c.end) for c in demo.clips]
-            ep.predicted = [translator.translate_frames(f).text for f in clips]
-            ep.exact = ep.predicted == truth
-            if args.translate_only:
+            feats = [translator.clip_features(f) for f in clips]
+            ep.decoded = [translator.translate_features(f).text for f in feats]
+
+            def translate(i: int, seen: frozenset[str], feats: list[np.ndarray] = feats) -> str:
+                return translator.translate_features(feats[i], seen=seen, grounding=grounding).text
+
+            if args.translate_only:  # grounded in the robot's first view, for every step
+                seen0 = first_view(truth, seed) if grounding.enabled else frozenset()
+                ep.predicted = [translate(i, seen0) for i in range(len(truth))]
+                ep.exact = ep.predicted == truth
                 ep.failure = "" if ep.exact else "translation"
             else:
-                ep.given_true, third_true = execute(truth, truth, seed, args.max_time)
-                if ep.exact:
-                    ep.end_to_end, third_e2e = ep.given_true, third_true
+                ep.given_true, third_true, seen_true = execute(lambda i, _, t=truth: t[i], truth, seed, args.max_time)
+                # what the translator says in the states the true commands lead to: where that is the
+                # truth at every step, the end-to-end run would be this same run (deterministic)
+                guess = [translate(i, seen_true[min(i, len(seen_true) - 1)]) for i in range(len(truth))]
+                if guess == truth:
+                    ep.predicted, ep.end_to_end, third_e2e = guess, ep.given_true, third_true
                 else:
-                    ep.end_to_end, third_e2e = execute(ep.predicted, truth, seed, args.max_time)
+                    said: list[str] = []
+
+                    def live(i: int, seen: frozenset[str], said: list[str] = said) -> str:
+                        said.append(translate(i, seen))
+                        return said[-1]
+
+                    ep.end_to_end, third_e2e, seen_e2e = execute(live, truth, seed, args.max_time)
+                    ep.predicted = said + [translate(i, seen_e2e[-1]) for i in range(len(said), len(truth))]
+                ep.exact = ep.predicted == truth
                 ep.failure = classify(ep)
                 if ep.failure and args.sheet:
                     bad = next((i for i, (p, t) in enumerate(zip(ep.predicted, truth, strict=True)) if p != t), 0)

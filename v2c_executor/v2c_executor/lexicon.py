@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from robot_description.catalog import CATALOG
+from robot_description.catalog import CATALOG, objects_named
 from v2c_common.language import Command
 
 VERB_PRIMITIVE: dict[str, str] = {
@@ -45,12 +45,6 @@ ONE_HAND = frozenset({"pour", "stir", "cut", "push"})
 HAND_SIDES: dict[str, tuple[str, ...]] = {"righthand": ("right",), "lefthand": ("left",), "bothhand": ("left", "right")}
 """Hand word → arms."""
 
-_NAME_TO_CATALOG: dict[str, tuple[str, ...]] = {}
-for _spec in CATALOG.values():
-    for _alias in _spec.command_names:
-        _NAME_TO_CATALOG[_alias] = (*_NAME_TO_CATALOG.get(_alias, ()), _spec.name)
-_NAME_TO_CATALOG["table"] = ("table",)
-
 
 class Refusal(Exception):
     """A command the executor will not act on; the message is the reason."""
@@ -76,14 +70,12 @@ class CommandPlan:
 
 
 def catalog_names(words: tuple[str, ...]) -> tuple[str, ...]:
-    """Catalog objects that object words name: the whole phrase (``milk box``, ``fruit``), else
-    the last of its words that names one (``pan handle`` → pan, ``milk cap`` → milk box: the
-    object the part belongs to). Raises :class:`Refusal` if none."""
-    phrase = " ".join(words)
-    for key in (phrase, *reversed(words)):
-        if key in _NAME_TO_CATALOG:
-            return _NAME_TO_CATALOG[key]
-    raise Refusal(f"no object model for {phrase!r}")
+    """Catalog objects that object words name (:func:`robot_description.catalog.objects_named`).
+    Raises :class:`Refusal` if none."""
+    names = objects_named(words)
+    if not names:
+        raise Refusal(f"no object model for {' '.join(words)!r}")
+    return names
 
 
 def map_command(command: Command) -> CommandPlan:

@@ -245,6 +245,7 @@ class TranslationLike(Protocol):
 
     text: str
     confidence: float
+    ungrounded: str
 
 
 OK_RESULT, TOO_SHORT, EMPTY, FAILED = "translated", "too_short", "empty", "error"
@@ -267,6 +268,8 @@ class ClipResult:
         command: the decoded command ("" unless translated).
         confidence: the decoder's confidence in 0..1 (0 unless translated).
         error: what went wrong ("" unless failed).
+        ungrounded: the decoder's own command when grounding in the robot's view replaced it
+            (:mod:`v2c_translator.grounding`), else "".
     """
 
     clip_id: str
@@ -280,6 +283,7 @@ class ClipResult:
     command: str = ""
     confidence: float = 0.0
     error: str = ""
+    ungrounded: str = ""
 
 
 @dataclass
@@ -471,7 +475,7 @@ class FeaturePipeline:
             "bad_frames": item.bad,
             "lost": item.lost,
         }
-        text, conf, err = "", 0.0, clip.error
+        text, conf, err, ungrounded = "", 0.0, clip.error, ""
         if err:
             outcome = FAILED
         elif end.frames == 0 and clip.frames == 0:
@@ -482,10 +486,17 @@ class FeaturePipeline:
             try:
                 tr = self._translate(np.concatenate(clip.features, axis=0))
                 text, conf, outcome = str(tr.text), float(tr.confidence), OK_RESULT
+                ungrounded = str(tr.ungrounded)
             except Exception as e:  # reported on the status topic; the node keeps running
                 outcome, err = FAILED, f"translation failed: {type(e).__name__}: {e}"
         result = ClipResult(
-            **common, outcome=outcome, latency_s=self._clock() - end.t_end, command=text, confidence=conf, error=err
+            **common,
+            outcome=outcome,
+            latency_s=self._clock() - end.t_end,
+            command=text,
+            confidence=conf,
+            error=err,
+            ungrounded=ungrounded,
         )
         with self._cond:
             self.stats.clips += 1
@@ -509,4 +520,5 @@ def describe(result: ClipResult) -> dict[str, Any]:
         "command": result.command,
         "confidence": f"{result.confidence:.4f}",
         "error": result.error,
+        "ungrounded": result.ungrounded,
     }

@@ -18,8 +18,8 @@ import hashlib
 import json
 import math
 import shutil
-from collections.abc import Sequence
-from dataclasses import asdict, dataclass, fields
+from collections.abc import Collection, Sequence
+from dataclasses import asdict, dataclass, fields, replace
 from functools import cached_property
 from pathlib import Path
 
@@ -30,6 +30,7 @@ from v2c_common.language import WORDS
 from v2c_common.vocabulary import Vocabulary
 from v2c_translator.dataset.loader import sample_uniform
 from v2c_translator.features import EXTRACTORS, FeatureExtractor, FeatureStream
+from v2c_translator.grounding import DEFAULT_GROUNDING, GroundedGrammar, GroundingConfig, unseen
 from v2c_translator.hand_crop import hand_boxes
 from v2c_translator.models import Captioner, Ensemble, ModelConfig, beam_decode, greedy_decode
 
@@ -53,11 +54,14 @@ class Translation:
         text: the command, words separated by single spaces (may be empty if EOC came first).
         confidence: the decoded sequence's probability under the model, ``exp(sum log p)`` in [0, 1].
         tokens: the command's words (no special tokens).
+        ungrounded: the decoder's own command when grounding replaced it (:mod:`v2c_translator.grounding`),
+            else "".
     """
 
     text: str
     confidence: float
     tokens: list[str]
+    ungrounded: str = ""
 
 
 def save_model(
@@ -367,24 +371,87 @@ class Translator:
             return [self._translation(t.tolist(), float(lp)) for t, lp in zip(tokens, logprob, strict=True)]
         return [self._translation(*beam_decode(self.model, f[i : i + 1], m[i : i + 1], beam)) for i in range(len(f))]
 
-    def translate_features(self, features: np.ndarray, beam: int = 1) -> Translation:
+    def translate_features(
+        self,
+        features: np.ndarray,
+        beam: int = 1,
+        seen: Collection[str] | None = None,
+        grounding: GroundingConfig = DEFAULT_GROUNDING,
+    ) -> Translation:
         """All of one clip's per-frame features ``(T, D)`` → its command.
 
         Samples ``n_frames`` frames uniformly (as in training) and pads short clips with the
-        ImageNet mean frame's feature. ``beam`` 1 is greedy decoding.
+        ImageNet mean frame's feature. ``beam`` 1 is greedy decoding. ``seen``: the catalog names
+        of the objects the robot sees; a command naming none of them is grounded in them
+        (:meth:`ground`). ``None``: not grounded.
 
         Raises:
             ValueError: wrong shape, no frames, non-finite values, or ``beam < 1``.
         """
         f, m = self._prepare(features)
-        return self.translate_clips(f[None], m[None], beam)[0]
+        return self.translate_sampled(f, m, beam, seen, grounding)
 
-    def translate_frames(self, frames: np.ndarray, beam: int = 1) -> Translation:
-        """All of one clip's ``(T, H, W, 3)`` uint8 RGB frames → its command (only sampled frames go through the CNN)."""
+    def translate_sampled(
+        self,
+        features: np.ndarray,
+        mask: np.ndarray,
+        beam: int = 1,
+        seen: Collection[str] | None = None,
+        grounding: GroundingConfig = DEFAULT_GROUNDING,
+    ) -> Translation:
+        """One already sampled and padded clip (``(n, D)`` features, ``(n,)`` mask) → its command,
+        grounded in ``seen`` as :meth:`translate_features`."""
+        first = self.translate_clips(features[None], mask[None], beam)[0]
+        if seen is None or not grounding.enabled:
+            return first
+        where = unseen(first.text, seen)
+        return first if where is None else self.ground(features, mask, first, where[0], seen, grounding)
+
+    def ground(
+        self,
+        features: np.ndarray,
+        mask: np.ndarray,
+        first: Translation,
+        keep: Sequence[str],
+        seen: Collection[str],
+        grounding: GroundingConfig,
+    ) -> Translation:
+        """For one sampled and padded clip (``(n, D)`` features, ``(n,)`` mask) whose decoded command
+        ``first`` names an unseen object: the most probable command that starts with its words
+        ``keep`` and names ``seen`` objects (a beam search constrained by
+        :class:`~v2c_translator.grounding.GroundedGrammar`); ``first`` itself when there is none
+        at least ``grounding.min_ratio`` as probable."""
+        grammar = GroundedGrammar(seen, self.vocab.words)
+        if grammar.empty:
+            return first
+        vocab = self.vocab
+        forced = [vocab.id(w) for w in keep]
+
+        def allowed(ids: list[int]) -> list[int]:
+            if len(ids) < len(forced):
+                return [forced[len(ids)]]
+            words = [vocab.word(i) for i in ids]
+            nxt = [vocab.id(w) for w in grammar.next_words(words)]
+            return [*nxt, vocab.eoc_id] if grammar.may_end(words) else nxt
+
+        f = torch.as_tensor(features[None], dtype=torch.float32, device=self.device)
+        m = torch.as_tensor(mask[None], dtype=torch.bool, device=self.device)
+        ids, logprob = beam_decode(self.model, f, m, grounding.beam, allowed=allowed)
+        if not ids or logprob < math.log(grounding.min_ratio) + math.log(max(first.confidence, 1e-300)):
+            return first
+        return replace(self._translation(ids, logprob), ungrounded=first.text)
+
+    def clip_features(self, frames: np.ndarray) -> np.ndarray:
+        """All of one clip's ``(T, H, W, 3)`` uint8 RGB frames → the ``(n, D)`` features of its
+        sampled frames (only those go through the CNN; the hand is tracked over every frame)."""
         if not isinstance(frames, np.ndarray) or frames.ndim != 4 or len(frames) == 0:
             raise ValueError(
                 f"frames must be a non-empty (T, H, W, 3) uint8 array, got shape {getattr(frames, 'shape', None)}"
             )
         picked = sample_uniform(len(frames), self.n_frames)
-        boxes = hand_boxes(frames)[picked] if self.extractor.hand else None  # tracked over every frame
-        return self.translate_features(self.extract(frames[picked], boxes), beam)
+        boxes = hand_boxes(frames)[picked] if self.extractor.hand else None
+        return self.extract(frames[picked], boxes)
+
+    def translate_frames(self, frames: np.ndarray, beam: int = 1) -> Translation:
+        """All of one clip's ``(T, H, W, 3)`` uint8 RGB frames → its command (:meth:`clip_features`)."""
+        return self.translate_features(self.clip_features(frames), beam)

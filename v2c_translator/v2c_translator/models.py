@@ -28,7 +28,8 @@ tokens ``(B, L)`` int64 vocabulary ids. Every parameter starts uniform in [-0.1,
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import torch
@@ -312,7 +313,12 @@ def greedy_decode(model: Captioner, feats: Tensor, mask: Tensor, max_words: int 
 
 @torch.inference_mode()
 def beam_decode(
-    model: Captioner, feats: Tensor, mask: Tensor, width: int, max_words: int | None = None
+    model: Captioner,
+    feats: Tensor,
+    mask: Tensor,
+    width: int,
+    max_words: int | None = None,
+    allowed: Callable[[list[int]], Sequence[int]] | None = None,
 ) -> tuple[list[int], float]:
     """Beam search for one clip (``feats`` ``(1, n, D)``, ``mask`` ``(1, n)``).
 
@@ -320,9 +326,13 @@ def beam_decode(
     aside as finished and the beam narrows by as many; the search ends when no beam is live or
     ``max_words`` is reached (live beams then count as finished). Width 1 is exactly greedy.
 
+    ``allowed`` constrains the search: given a beam's ids so far, the ids that may come next
+    (EOC among them where the sequence may end); the others are never extended. Scores stay the
+    model's own log-probabilities (not renormalised over the allowed ids).
+
     Returns:
         ``(tokens, logprob)``: the best sequence's ids (EOC last when it ended) and its summed
-        log-probability (nats).
+        log-probability (nats); ``([], -inf)`` when ``allowed`` leaves nothing to extend.
     """
     if width < 1:
         raise ValueError(f"beam width must be >= 1, got {width}")
@@ -338,11 +348,19 @@ def beam_decode(
     k = width
     for t in range(max_words):
         logits, state = model.step(memory, state, prev, t)
-        cand = (scores[:, None] + logits.log_softmax(-1)).flatten()
-        top_scores, top_idx = cand.topk(k)
+        logp = logits.log_softmax(-1)
+        if allowed is not None:
+            barred = torch.full_like(logp, -math.inf)
+            for r, seq in enumerate(seqs):
+                barred[r, list(allowed(seq))] = 0.0
+            logp = logp + barred
+        cand = (scores[:, None] + logp).flatten()
+        top_scores, top_idx = cand.topk(min(k, cand.numel()))
         vocab = logits.shape[-1]
         keep_rows, keep_toks, keep_scores = [], [], []
         for s, i in zip(top_scores.tolist(), top_idx.tolist(), strict=True):
+            if s == -math.inf:  # barred, and so is everything after it
+                break
             row, tok = divmod(i, vocab)
             if tok == EOC_ID:
                 finished.append((s, [*seqs[row], tok]))
@@ -361,5 +379,7 @@ def beam_decode(
         prev = torch.tensor(keep_toks, device=feats.device)
     else:
         finished.extend((s, seq) for s, seq in zip(scores.tolist(), seqs, strict=True))
+    if not finished:
+        return [], -math.inf
     best_score, best = max(finished, key=lambda f: f[0])
     return best, best_score

@@ -13,6 +13,13 @@ the way are counted per clip; a missing or corrupt model stops the node at start
 error (exit code 2).
 A status with message ``ready``, the running totals and ``busy`` (a clip is open, queued or being
 translated) is published once a second.
+
+Commands are grounded in what the robot sees: the node keeps the names of the objects on the
+vision node's ``/v2c/objects`` (visualization_msgs/MarkerArray), and a decoded command whose
+object or target names none of them is re-decoded among those it sees
+(:mod:`v2c_translator.grounding`; the clip's status then carries the decoder's own command as
+``ungrounded``). Before the first objects message, or with ``grounding_enabled`` false, commands
+are published as decoded.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile
 from sensor_msgs.msg import Image
 from std_msgs.msg import Header, String
+from visualization_msgs.msg import MarkerArray
 
 from v2c_common import topics
 from v2c_common.image import ImageConversionError, image_to_numpy
@@ -52,6 +60,8 @@ from v2c_translator.clip_buffer import (
     describe,
     to_rgb8,
 )
+from v2c_translator.grounding import GroundingConfig
+from v2c_vision.markers import objects_from_markers
 
 NODE_NAME = "v2c_translator"
 IMAGE_QOS = QoSProfile(
@@ -93,6 +103,10 @@ class TranslatorConfig:
             must equal it, the encoder was trained for that length).
         beam_width: 1 = greedy decoding, more = beam search.
         clip: segmentation, batching and queue settings.
+        grounding: grounding each command in the objects the robot's vision reports on
+            ``/v2c/objects`` (:mod:`v2c_translator.grounding`; parameters ``grounding_enabled``,
+            ``grounding_beam``, ``grounding_min_ratio``). Until a first objects message arrives,
+            commands are not grounded.
     """
 
     model_dir: str = ""
@@ -101,6 +115,7 @@ class TranslatorConfig:
     n_frames: int = 0
     beam_width: int = 1
     clip: ClipConfig = field(default_factory=ClipConfig)
+    grounding: GroundingConfig = field(default_factory=GroundingConfig)
 
 
 def _int(lo: int, hi: int) -> dict[str, Any]:
@@ -137,6 +152,15 @@ PARAMETERS: dict[str, tuple[str, dict[str, Any]]] = {
         "a timer tick this many seconds late means the node was stalled: no idle gap is judged on it",
         _float(0.05, 10.0),
     ),
+    "grounding_enabled": (
+        "ground each command in the objects seen on /v2c/objects: words naming nothing seen are re-decoded among them",
+        {"type": ParameterType.PARAMETER_BOOL},
+    ),
+    "grounding_beam": ("beam width of the grounded re-decoding", _int(1, 20)),
+    "grounding_min_ratio": (
+        "a grounded command replaces the decoder's only if at least this fraction as probable",
+        _float(1e-9, 1.0),
+    ),
     "end_grace_s": (
         "seconds to wait for a clip's last frames after a clip_end stamped later than them",
         _float(0.0, 10.0),
@@ -145,11 +169,16 @@ PARAMETERS: dict[str, tuple[str, dict[str, Any]]] = {
 """ROS parameter → (description, descriptor fields); the defaults come from :class:`TranslatorConfig`."""
 
 
+GROUNDING_PREFIX = "grounding_"
+"""ROS parameter prefix of the :class:`~v2c_translator.grounding.GroundingConfig` fields."""
+
+
 def _defaults() -> dict[str, Any]:
     cfg = TranslatorConfig()
     return {
-        **{f.name: getattr(cfg, f.name) for f in fields(cfg) if f.name != "clip"},
+        **{f.name: getattr(cfg, f.name) for f in fields(cfg) if f.name not in ("clip", "grounding")},
         **{f.name: getattr(cfg.clip, f.name) for f in fields(cfg.clip)},
+        **{GROUNDING_PREFIX + f.name: getattr(cfg.grounding, f.name) for f in fields(cfg.grounding)},
     }
 
 
@@ -170,11 +199,14 @@ def declare_config(node: Node) -> TranslatorConfig:
         except InvalidParameterValueException as e:
             raise StartupError(f"parameter {name}: {e}") from e
     clip_names = {f.name for f in fields(ClipConfig)}
+    grounding = {k[len(GROUNDING_PREFIX) :]: v for k, v in values.items() if k.startswith(GROUNDING_PREFIX)}
     try:
         clip = ClipConfig(**{k: v for k, v in values.items() if k in clip_names})
+        ground = GroundingConfig(**grounding)
     except ValueError as e:
         raise StartupError(str(e)) from e
-    return TranslatorConfig(**{k: v for k, v in values.items() if k not in clip_names}, clip=clip)
+    rest = {k: v for k, v in values.items() if k not in clip_names and not k.startswith(GROUNDING_PREFIX)}
+    return TranslatorConfig(**rest, clip=clip, grounding=ground)
 
 
 def load_translator(cfg: TranslatorConfig) -> Any:
@@ -218,11 +250,14 @@ class TranslatorNode(Node):
         self.segmenter = ClipSegmenter(self.config.clip)
         self.command_pub = self.create_publisher(String, topics.COMMAND, topics.RELIABLE_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, topics.TRANSLATOR_STATUS, topics.RELIABLE_QOS)
-        beam = self.config.beam_width
+        beam, grounding = self.config.beam_width, self.config.grounding
+        self.seen: frozenset[str] | None = None  # the latest /v2c/objects names (None: none yet)
+        self.bad_objects = 0
+        self.clips_grounded = 0
         stream = self.translator.stream()  # follows the hand from frame to frame within a clip
         self.pipeline = FeaturePipeline(
             stream,
-            lambda feats: self.translator.translate_features(feats, beam=beam),
+            lambda feats: self.translator.translate_features(feats, beam=beam, seen=self.seen, grounding=grounding),
             self.config.clip,
             self._on_result,
             on_clip_end=stream.reset,
@@ -236,13 +271,20 @@ class TranslatorNode(Node):
             event_callbacks=SubscriptionEventCallbacks(message_lost=self._on_lost),
         )
         self.create_subscription(Header, topics.CLIP_END, self._on_clip_end, topics.RELIABLE_QOS)
+        if grounding.enabled:
+            self.create_subscription(MarkerArray, topics.OBJECTS, self._on_objects, topics.RELIABLE_QOS)
         self.create_timer(TICK_S, self._tick)
         self.create_timer(1.0, self._publish_heartbeat)
         c = self.config
         self.get_logger().info(
             f"translator ready: model n={self.translator.n_frames} D={self.translator.feature_dim}, beam {c.beam_width}, "
             f"idle gap {c.clip.idle_gap_s} s, clips {c.clip.min_clip_frames}..{c.clip.max_clip_frames} frames, "
-            f"batch {c.clip.feature_batch}, queue {c.clip.queue_frames}"
+            f"batch {c.clip.feature_batch}, queue {c.clip.queue_frames}, "
+            + (
+                f"grounded in {topics.OBJECTS} (beam {c.grounding.beam}, min ratio {c.grounding.min_ratio})"
+                if c.grounding.enabled
+                else "not grounded"
+            )
         )
 
     # callbacks ----------------------------------------------------------------------------------
@@ -272,6 +314,13 @@ class TranslatorNode(Node):
         stamp = msg.stamp.sec + msg.stamp.nanosec * 1e-9
         self._feed(self.segmenter.on_clip_end(time.monotonic(), msg.frame_id or "clip", stamp))
 
+    def _on_objects(self, msg: MarkerArray) -> None:
+        try:
+            self.seen = frozenset(o.name for o in objects_from_markers(msg))  # one reference swap: the worker reads it
+        except ValueError as e:
+            self.bad_objects += 1
+            self.get_logger().warning(f"objects message ignored: {e}", throttle_duration_sec=1.0)
+
     def _tick(self) -> None:
         self._feed(self.segmenter.tick(time.monotonic()))
 
@@ -281,8 +330,10 @@ class TranslatorNode(Node):
         if r.outcome == OK_RESULT:
             self.command_pub.publish(String(data=r.command))
             self.clips_translated += 1
+            self.clips_grounded += bool(r.ungrounded)
+            grounded = f", grounded: the decoder said '{r.ungrounded}'" if r.ungrounded else ""
             self.get_logger().info(
-                f"clip {r.clip_id}: '{r.command}' (confidence {r.confidence:.2f}, {r.frames} frames, "
+                f"clip {r.clip_id}: '{r.command}' (confidence {r.confidence:.2f}{grounded}, {r.frames} frames, "
                 f"{r.dropped} dropped, {r.lost} lost, {r.latency_s * 1000:.0f} ms)"
             )
         elif r.outcome == FAILED:
@@ -314,6 +365,9 @@ class TranslatorNode(Node):
             "total_bad_frames": s.bad,
             "total_clips": s.clips,
             "total_translated": self.clips_translated,
+            "total_grounded": self.clips_grounded,
+            "total_bad_objects": self.bad_objects,
+            "seen_objects": "-" if self.seen is None else ",".join(sorted(self.seen)),
             "queued": s.queued,
         }
 

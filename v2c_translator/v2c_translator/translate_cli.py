@@ -8,6 +8,9 @@ Each argument is one of
   every clip in it; the ground truth is printed beside each prediction, and the exact match at the end.
 
 Only the ``n`` (30) uniformly sampled frames of a clip are decoded into images and go through the CNN.
+``--objects`` grounds the commands in the objects a robot would see (:mod:`v2c_translator.grounding`):
+a command naming none of them is re-decoded among them; the decoder's own command is then printed
+after the line (and written as ``ungrounded`` to ``--json``).
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import torch
 
 from v2c_translator.dataset.loader import FRAME_SUFFIXES, VIDEO_SUFFIXES, ClipError, IITV2CDataset, sample_uniform
 from v2c_translator.features import default_threads
+from v2c_translator.grounding import DEFAULT_GROUNDING, GroundingConfig
 from v2c_translator.inference import ModelLoadError, Translator
 
 REPO_MODELS = Path(__file__).resolve().parents[2] / "models"
@@ -119,9 +123,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--beam", type=int, default=1, help="beam width (1: greedy)")
     p.add_argument("--json", type=Path, help='write [{"clip": id, "command": text}, ...] here')
     p.add_argument("--threads", type=int, default=default_threads(), help="torch CPU threads")
+    p.add_argument(
+        "--objects",
+        help="comma-separated catalog names of the objects the robot sees (e.g. 'milk box,cup,table'): "
+        "ground each command in them, as the translator node does with /v2c/objects",
+    )
+    p.add_argument("--min-ratio", type=float, default=DEFAULT_GROUNDING.min_ratio, help="grounding's min_ratio")
     args = p.parse_args(argv)
     if args.beam < 1:
         p.error("--beam must be >= 1")
+    try:
+        grounding = GroundingConfig(min_ratio=args.min_ratio)
+    except ValueError as e:
+        p.error(str(e))
+    seen = None if args.objects is None else frozenset(n.strip() for n in args.objects.split(",") if n.strip())
     torch.set_num_threads(args.threads)
     records, hits, scored = [], 0, 0
     try:
@@ -129,17 +144,21 @@ def main(argv: Sequence[str] | None = None) -> int:
         for arg in args.inputs:
             for clip, frames, mask, truth in iter_clips(arg, tr.n_frames):
                 if mask is None:
-                    t = tr.translate_frames(frames, beam=args.beam)
+                    t = tr.translate_features(tr.clip_features(frames), args.beam, seen, grounding)
                 else:
                     feats = tr.extractor.clip_features(frames, mask)
-                    t = tr.translate_clips(feats[None], mask[None], beam=args.beam)[0]
+                    t = tr.translate_sampled(feats, mask, args.beam, seen, grounding)
                 line = f"{clip}\t{t.text}\t{t.confidence:.3f}"
                 if truth is not None:
                     scored += 1
                     hits += t.text == truth
                     line += f"\t{truth}"
                 print(line, flush=True)
-                records.append({"clip": clip, "command": t.text})
+                if t.ungrounded:
+                    print(f"  grounded in {sorted(seen or ())}: the decoder said '{t.ungrounded}'", flush=True)
+                records.append(
+                    {"clip": clip, "command": t.text, **({"ungrounded": t.ungrounded} if t.ungrounded else {})}
+                )
     except (ModelLoadError, OSError, ValueError) as e:
         print(f"v2c-translate: {e}", file=sys.stderr)
         return 1

@@ -1,0 +1,114 @@
+"""Grounded decoding (v2c_translator.grounding): which words name nothing seen, the grammar of
+commands naming seen objects, and the constrained beam search on a real (untrained) model."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from v2c_translator.grounding import GroundedGrammar, GroundingConfig, unseen
+from v2c_translator.inference import Translation, Translator
+from v2c_translator.models import BOS_ID, EOC_ID, beam_decode
+
+
+def test_unseen_finds_the_first_phrase_that_names_nothing_seen() -> None:
+    seen = {"orange", "pan", "table"}
+    assert unseen("lefthand transfer fruit to bowl", seen) == (("lefthand", "transfer", "fruit", "to"), "bowl")
+    assert unseen("lefthand transfer egg to bowl", seen) == (("lefthand", "transfer"), "egg")  # the object first
+    assert unseen("lefthand transfer fruit to pan", seen) is None  # fruit names the orange
+    assert unseen("righthand reach pan handle", seen) is None  # a part names its object
+    assert unseen("righthand take milk", {"milk box"}) is None  # an alias
+    assert unseen("righthand open cabinet", seen) == (("righthand", "open"), "cabinet")  # no model at all
+    assert unseen("garbage", seen) is None  # a label names nothing
+    assert unseen("take take take", seen) is None  # not a command: nothing to ground
+
+
+def test_the_grammar_spells_only_commands_naming_seen_objects() -> None:
+    words = {"righthand", "lefthand", "take", "transfer", "reach", "to", "milk", "box", "cup", "bowl", "fruit"}
+    g = GroundedGrammar({"milk box", "bowl"}, words)
+    assert g.phrases == (("bowl",), ("milk",), ("milk", "box"))
+    assert g.next_words([]) == {"righthand", "lefthand"}  # bothhand is not in the vocabulary
+    assert g.next_words(["righthand"]) == {"take", "transfer", "reach"}
+    assert g.next_words(["righthand", "take"]) == {"bowl", "milk"}
+    assert g.next_words(["righthand", "take", "milk"]) == {"box", "to"} and g.may_end(["righthand", "take", "milk"])
+    assert not g.may_end(["righthand", "take"])
+    for text in ("righthand take milk box", "lefthand transfer milk to bowl", "righthand reach bowl"):
+        assert g.accepts(text), text
+    for text in ("righthand take cup", "righthand take fruit", "righthand transfer milk to cup", "take milk"):
+        assert not g.accepts(text), text
+    assert not g.next_words(["righthand", "take", "milk", "box", "to", "cup"])
+    assert GroundedGrammar({"knife"}, words).empty  # no seen object has a name the vocabulary spells
+
+
+def test_grounding_config_rejects_nonsense() -> None:
+    with pytest.raises(ValueError, match="beam"):
+        GroundingConfig(beam=0)
+    with pytest.raises(ValueError, match="min_ratio"):
+        GroundingConfig(min_ratio=0.0)
+
+
+@pytest.fixture(scope="module")
+def untrained(tmp_path_factory: pytest.TempPathFactory) -> Translator:
+    return Translator.create_untrained(tmp_path_factory.mktemp("m") / "untrained", hidden=64)
+
+
+def _logprob(tr: Translator, f: np.ndarray, m: np.ndarray, ids: list[int]) -> float:
+    """The model's own log-probability of ``ids``, one teacher-forced step at a time."""
+    feats = torch.as_tensor(f[None], dtype=torch.float32)
+    memory = tr.model.encode(feats, torch.as_tensor(m[None]))
+    state = tr.model.init_state(memory)
+    prev, total = torch.tensor([BOS_ID]), 0.0
+    with torch.no_grad():
+        for t, i in enumerate(ids):
+            logits, state = tr.model.step(memory, state, prev, t)
+            total += float(logits.log_softmax(-1)[0, i])
+            prev = torch.tensor([i])
+    return total
+
+
+def test_constrained_beam_keeps_the_words_before_and_scores_with_the_model(untrained: Translator) -> None:
+    rng = np.random.default_rng(0)
+    f, m = untrained._prepare(rng.standard_normal((30, untrained.feature_dim)).astype(np.float32))
+    first = Translation("righthand take cup", 1e-30, ["righthand", "take", "cup"])
+    cfg = GroundingConfig(beam=4, min_ratio=1e-9)
+    with torch.no_grad():
+        g = untrained.ground(f, m, first, ("righthand", "take"), {"milk box"}, cfg)
+    assert g.ungrounded == "righthand take cup"
+    assert g.text in ("righthand take milk", "righthand take milk box") or g.text.startswith(
+        ("righthand take milk to ", "righthand take milk box to ")
+    )
+    assert unseen(g.text, {"milk box"}) is None
+    ids = [untrained.vocab.id(w) for w in g.tokens] + [EOC_ID]
+    assert math.isclose(math.log(g.confidence), _logprob(untrained, f, m, ids), rel_tol=1e-4)
+    # the decoder's own command wins when the grounded one is not min_ratio as probable
+    sure = Translation("righthand take cup", 1.0, ["righthand", "take", "cup"])
+    with torch.no_grad():
+        assert untrained.ground(f, m, sure, ("righthand", "take"), {"milk box"}, GroundingConfig(min_ratio=1.0)) is sure
+
+
+def test_translate_features_is_unchanged_without_objects_or_with_grounding_off(untrained: Translator) -> None:
+    feats = np.random.default_rng(1).standard_normal((12, untrained.feature_dim)).astype(np.float32)
+    plain = untrained.translate_features(feats)
+    assert untrained.translate_features(feats, seen=None) == plain
+    assert untrained.translate_features(feats, seen=set(), grounding=GroundingConfig(enabled=False)) == plain
+
+
+def test_beam_without_constraint_is_unchanged_and_a_dead_end_finishes_nothing(untrained: Translator) -> None:
+    f, m = untrained._prepare(np.random.default_rng(2).standard_normal((30, untrained.feature_dim)).astype(np.float32))
+    feats, mask = torch.as_tensor(f[None]), torch.as_tensor(m[None])
+    with torch.no_grad():
+        free = beam_decode(untrained.model, feats, mask, 3)
+        everything = beam_decode(untrained.model, feats, mask, 3, allowed=lambda ids: range(len(untrained.vocab)))
+        assert free[0] == everything[0] and math.isclose(free[1], everything[1], rel_tol=1e-6)
+        assert beam_decode(untrained.model, feats, mask, 3, allowed=lambda ids: []) == ([], -math.inf)
+
+
+def test_the_cli_refuses_a_bad_min_ratio() -> None:
+    from v2c_translator import translate_cli
+
+    with pytest.raises(SystemExit) as e:
+        translate_cli.main(["clip", "--objects", "cup", "--min-ratio", "0"])
+    assert e.value.code == 2

@@ -1,0 +1,136 @@
+"""Grounded decoding: a command that names what the robot sees, when the decoder's names nothing it sees.
+
+The translator reads only the demonstration, so its best command may name an object that is not
+in front of the robot (``transfer fruit to bowl`` where only a pan stands: the executor refuses,
+"no bowl seen"). Given the objects the robot's vision reports (catalog names), the translator
+then keeps the command's words up to the first phrase that names nothing seen (:func:`unseen`)
+and searches again for the rest among the commands whose object and target words name seen
+objects (:class:`GroundedGrammar`, a constraint on beam search: ``<hand> <verb> <object> [to
+<target>]``, the object and target among the seen objects' command names): ``transfer fruit to
+pan``. The repair is taken unless the model finds it much less probable than its first choice
+(:attr:`GroundingConfig.min_ratio`: the robot should then rather refuse the command than act on
+a guess). Commands that name no object (labels such as ``garbage``) are never replaced.
+
+Only the words that name nothing seen change: letting the hand and verb change too (the most
+probable grounded command overall) turned ``lefthand transfer fruit to bowl`` into ``lefthand
+reach fruit`` where a pan stood (watch-and-act seed 7,000,039).
+
+Pure: no ROS, no torch. The word → object mapping is the executor's
+(:func:`robot_description.catalog.objects_named`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection, Sequence
+from dataclasses import dataclass
+
+from robot_description.catalog import OBJECTS_BY_COMMAND_NAME, objects_named
+from v2c_common.language import HANDS, TARGET_MARKER, VERBS, CommandParseError, parse
+
+
+@dataclass(frozen=True)
+class GroundingConfig:
+    """How the translator grounds its commands in the robot's view.
+
+    Attributes:
+        enabled: ground at all (off: the decoder's command is published as it is).
+        beam: beam width of the constrained search (≥ 1).
+        min_ratio: the grounded command replaces the decoder's only if its probability is at
+            least this fraction of the decoder's (0 < min_ratio ≤ 1; 1 would never replace).
+    """
+
+    enabled: bool = True
+    beam: int = 5
+    min_ratio: float = 0.01
+
+    def __post_init__(self) -> None:
+        if self.beam < 1:
+            raise ValueError(f"grounding beam must be >= 1, got {self.beam}")
+        if not 0.0 < self.min_ratio <= 1.0:
+            raise ValueError(f"grounding min_ratio must be in (0, 1], got {self.min_ratio}")
+
+
+DEFAULT_GROUNDING = GroundingConfig()
+"""The defaults (the translator node's and ``v2c-eval watch-and-act``'s)."""
+
+
+def unseen(text: str, seen: Collection[str]) -> tuple[tuple[str, ...], str] | None:
+    """Where command ``text`` first names none of the ``seen`` objects (catalog names): the words
+    before that phrase (its hand and verb, and its object and ``to`` when it is the target) and
+    the phrase, e.g. ``(("lefthand", "transfer", "fruit", "to"), "bowl")``; ``None`` when every
+    object and target phrase names a seen object, and for texts with nothing to ground (labels,
+    text that does not parse)."""
+    try:
+        command = parse(text)
+    except CommandParseError:
+        return None
+    if not command.actionable:
+        return None
+    head = (command.hand, command.verb)
+    for before, words in ((head, command.object), ((*head, *command.object, TARGET_MARKER), command.target)):
+        if words and not set(objects_named(words)) & set(seen):
+            return before, " ".join(words)  # type: ignore[return-value]
+    return None
+
+
+class GroundedGrammar:
+    """The commands ``<hand> <verb> <object> [to <target>]`` made of ``words`` (a model's
+    vocabulary) whose object and target name objects in ``seen``: the next words a prefix may
+    take (:meth:`next_words`) and whether it may end (:meth:`may_end`).
+
+    The object and target phrases are the seen objects' command names (``milk box`` and ``milk``
+    for a seen milk box; ``table`` when the table is seen) whose words are all in ``words``.
+    """
+
+    def __init__(self, seen: Collection[str], words: Collection[str]):
+        vocab = set(words)
+        self.hands = tuple(h for h in HANDS if h in vocab)
+        self.verbs = tuple(sorted(v for v in VERBS if v in vocab))
+        self.phrases = tuple(
+            sorted(
+                tuple(name.split())
+                for name, objs in OBJECTS_BY_COMMAND_NAME.items()
+                if set(objs) & set(seen) and all(w in vocab for w in name.split())
+            )
+        )
+        self.has_target = TARGET_MARKER in vocab
+
+    @property
+    def empty(self) -> bool:
+        """True when no command can be made (no seen object has a name the vocabulary spells)."""
+        return not (self.hands and self.verbs and self.phrases)
+
+    def _phrase_state(self, words: Sequence[str]) -> tuple[set[str], bool]:
+        """After ``words`` of a phrase: the words that may follow, and whether a phrase ends here."""
+        n = len(words)
+        starts = [p for p in self.phrases if p[:n] == tuple(words)]
+        return {p[n] for p in starts if len(p) > n}, any(len(p) == n for p in starts)
+
+    def _state(self, prefix: Sequence[str]) -> tuple[set[str], bool]:
+        if len(prefix) == 0:
+            return set(self.hands), False
+        if len(prefix) == 1:
+            return (set(self.verbs), False) if prefix[0] in self.hands else (set(), False)
+        if prefix[0] not in self.hands or prefix[1] not in self.verbs:
+            return set(), False
+        rest = list(prefix[2:])
+        if TARGET_MARKER in rest:
+            k = rest.index(TARGET_MARKER)
+            if not self._phrase_state(rest[:k])[1]:  # "to" must follow a whole object phrase
+                return set(), False
+            return self._phrase_state(rest[k + 1 :])
+        nxt, ends = self._phrase_state(rest)
+        return (nxt | {TARGET_MARKER} if ends and self.has_target else nxt), ends
+
+    def next_words(self, prefix: Sequence[str]) -> set[str]:
+        """Words that may follow ``prefix`` (empty when the prefix is not a start of a command here)."""
+        return self._state(prefix)[0]
+
+    def may_end(self, prefix: Sequence[str]) -> bool:
+        """True when ``prefix`` is a whole command here."""
+        return self._state(prefix)[1]
+
+    def accepts(self, text: str) -> bool:
+        """True when ``text`` is one of this grammar's commands."""
+        words = text.split()
+        return all(w in self.next_words(words[:i]) for i, w in enumerate(words)) and self.may_end(words)
