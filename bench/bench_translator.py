@@ -1,6 +1,7 @@
 """Translator benchmark: CNN features per second for each extractor in each runtime (ONNX Runtime,
-the default, and PyTorch, its peer in the same run), decode latency (greedy, beam 3), and one
-30-frame clip end to end (features + decode) in each runtime, on the CPU threads given (default 2).
+the default, and PyTorch, its peer in the same run), decode latency (greedy, beam 3, greedy with
+a grounded re-decode), and one 30-frame clip end to end (features + decode) in each runtime, on the
+CPU threads given (default 2).
 
 Usage: ``python bench/bench_translator.py [--threads 2] [--model DIR ...] [--repeats 5] [--models-only]``.
 Without ``--model`` the committed model is timed (an untrained paper-sized model when that folder is
@@ -57,6 +58,28 @@ def _time_extractors(clip: np.ndarray, repeats: int) -> None:
             print(f"| {name} | {size} | {ort:.1f} | {pt:.1f} | {ort / pt:.2f} |")
 
 
+GROUND_SCENE = frozenset({"milk box", "cup", "bowl", "pan", "orange", "table"})
+"""The objects the grounded-decode row's robot sees, less the one its greedy command names."""
+
+
+def _time_grounding(tr: Translator, feats: np.ndarray, repeats: int) -> None:
+    """Print the median of a greedy decode whose command names an object the robot does not see,
+    re-decoded among those it sees (:mod:`v2c_translator.grounding`; the node's worst case)."""
+    from robot_description.catalog import objects_named
+    from v2c_translator.grounding import GroundingConfig, unseen
+
+    plain = tr.translate_features(feats)
+    where = unseen(plain.text, ())
+    if where is None:
+        print(f"| decode, greedy + grounded | - | its command {plain.text!r} names no object |")
+        return
+    seen = GROUND_SCENE - set(objects_named(tuple(where[1].split())))
+    cfg = GroundingConfig(min_ratio=1e-9)
+    s = _median_s(lambda: tr.translate_features(feats, seen=seen, grounding=cfg), repeats)
+    t = tr.translate_features(feats, seen=seen, grounding=cfg)
+    print(f"| decode, greedy + grounded (beam {cfg.beam}; {where[1]!r} not seen) | {1000 * s:.1f} | {t.text!r} |")
+
+
 def _time_model(model_dir: Path, clip: np.ndarray, repeats: int) -> None:
     """Print the decode (greedy, beam 3) and end-to-end (each runtime) medians of one model folder on ``clip``."""
     from v2c_translator.evaluation import model_label
@@ -75,6 +98,7 @@ def _time_model(model_dir: Path, clip: np.ndarray, repeats: int) -> None:
             s = _median_s(lambda b=beam: tr.translate_features(feats, beam=b), repeats)
             t = tr.translate_features(feats, beam=beam)
             print(f"| decode, {'greedy' if beam == 1 else f'beam {beam}'} | {1000 * s:.1f} | {len(t.tokens)} words |")
+        _time_grounding(tr, feats, repeats)
         for runtime in RUNTIMES:
             rt = Translator.load(model_dir, runtime=runtime)
             s = _median_s(lambda t=rt: t.translate_frames(clip), repeats)
