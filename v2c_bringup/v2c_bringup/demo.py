@@ -7,9 +7,9 @@
    the executor builds its own seeded scene holding the task's objects on the acting hand's side;
 3. plays the demonstration on ``/v2c/camera/image_raw`` with the video publisher (a clip end after
    each clip, each clip acknowledged by the translator before the next);
-4. the translator publishes one command per clip on ``/v2c/command``; the executor runs them in
-   order on the simulated humanoid, each from where the last ended, with the objects the vision
-   node publishes on ``/v2c/objects``;
+4. the translator publishes one command per clip on ``/v2c/command``, grounded in the objects the
+   vision node publishes on ``/v2c/objects`` (:mod:`v2c_translator.grounding`); the executor runs
+   them in order on the simulated humanoid, each from where the last ended, with those objects;
 5. prints, clip by clip, the predicted command, the ground truth and the executor's outcome
    (``/v2c/executor/status``);
 6. writes a video: the demonstration with the predicted commands as captions beside the robot's
@@ -422,12 +422,15 @@ def print_report(demo: Demonstration, record: LoopRecord) -> dict[str, Any]:
         )
         print(f"    ground truth: {clip.command}")
         print(f"    predicted:    {predicted or '-'}   [{'exact match' if match else 'differs from the ground truth'}]")
+        if rep.get("ungrounded"):
+            print(f"    grounded:     the decoder said '{rep['ungrounded']}', which names nothing the robot sees")
         print(f"    executor:     {outcome}")
         rows.append(
             {
                 "clip": clip.clip_id,
                 "truth": clip.command,
                 "predicted": predicted,
+                "ungrounded": rep.get("ungrounded", ""),
                 "exact_match": match,
                 "result": step.result if step else "",
                 "reason": step.reason if step else "",
