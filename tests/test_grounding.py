@@ -106,9 +106,12 @@ def test_beam_without_constraint_is_unchanged_and_a_dead_end_finishes_nothing(un
         assert beam_decode(untrained.model, feats, mask, 3, allowed=lambda ids: []) == ([], -math.inf)
 
 
-def test_the_cli_refuses_a_bad_min_ratio() -> None:
+def test_the_cli_refuses_a_bad_min_ratio_and_unknown_objects(capsys: pytest.CaptureFixture[str]) -> None:
     from v2c_translator import translate_cli
 
     with pytest.raises(SystemExit) as e:
         translate_cli.main(["clip", "--objects", "cup", "--min-ratio", "0"])
-    assert e.value.code == 2
+    assert e.value.code == 2 and "min_ratio" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        translate_cli.main(["clip", "--objects", "cup, milk box,spatulaa"])
+    assert e.value.code == 2 and "no catalog object is called 'spatulaa'" in capsys.readouterr().err

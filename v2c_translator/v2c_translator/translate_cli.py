@@ -26,11 +26,14 @@ import cv2
 import numpy as np
 import torch
 
+from robot_description.catalog import OBJECTS_BY_COMMAND_NAME
 from v2c_translator.dataset.loader import FRAME_SUFFIXES, VIDEO_SUFFIXES, ClipError, IITV2CDataset, sample_uniform
 from v2c_translator.features import default_threads
 from v2c_translator.grounding import DEFAULT_GROUNDING, GroundingConfig
 from v2c_translator.inference import ModelLoadError, Translator
 
+KNOWN_OBJECTS = frozenset(n for names in OBJECTS_BY_COMMAND_NAME.values() for n in names)
+"""The catalog names ``--objects`` takes (the robot world's objects and the table)."""
 REPO_MODELS = Path(__file__).resolve().parents[2] / "models"
 DEFAULT_MODEL = "translator"
 """The committed model's folder name under the repository's ``models/``."""
@@ -137,6 +140,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as e:
         p.error(str(e))
     seen = None if args.objects is None else frozenset(n.strip() for n in args.objects.split(",") if n.strip())
+    unknown = sorted((seen or set()) - KNOWN_OBJECTS)
+    if unknown:
+        p.error(
+            f"--objects: no catalog object is called {', '.join(map(repr, unknown))}; known: {sorted(KNOWN_OBJECTS)}"
+        )
     torch.set_num_threads(args.threads)
     records, hits, scored = [], 0, 0
     try:
