@@ -8,9 +8,10 @@ true command) and once with the predicted ones (end to end; the same run when ev
 exact). Before each command the executor sees the scene only through its head camera (rendered,
 then the vision core's ``detect_objects`` and, as in the vision node, :class:`v2c_vision.memory.ObjectMemory`
 for what the arm hides); each command starts where the last ended. As the translator node does,
-each clip's command is grounded in what the robot sees before its step (a command naming an
-object it does not see is replaced by the most probable one naming what it sees,
-:mod:`v2c_translator.grounding`; ``--no-ground``: the decoder's commands as they are). The
+each clip's command is grounded in what the robot sees before its step (a command whose object
+or target names nothing it sees is decoded again from that phrase on, among the names of the
+objects it sees, :mod:`v2c_translator.grounding`; ``--no-ground``: the decoder's commands as they
+are). The
 simulator judges every step:
 
 * reach: the acting hand within 3 cm of a grasp frame of the object;
