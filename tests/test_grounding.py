@@ -4,6 +4,7 @@ commands naming seen objects, and the constrained beam search on a real (untrain
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -75,7 +76,7 @@ def test_constrained_beam_keeps_the_words_before_and_scores_with_the_model(untra
     first = Translation("righthand take cup", 1e-30, ["righthand", "take", "cup"])
     cfg = GroundingConfig(beam=4, min_ratio=1e-9)
     with torch.no_grad():
-        g = untrained.ground(f, m, first, ("righthand", "take"), {"milk box"}, cfg)
+        g = untrained.ground(f, m, first, {"milk box"}, cfg)
     assert g.ungrounded == "righthand take cup"
     assert g.text in ("righthand take milk", "righthand take milk box") or g.text.startswith(
         ("righthand take milk to ", "righthand take milk box to ")
@@ -86,14 +87,27 @@ def test_constrained_beam_keeps_the_words_before_and_scores_with_the_model(untra
     # the decoder's own command wins when the grounded one is not min_ratio as probable
     sure = Translation("righthand take cup", 1.0, ["righthand", "take", "cup"])
     with torch.no_grad():
-        assert untrained.ground(f, m, sure, ("righthand", "take"), {"milk box"}, GroundingConfig(min_ratio=1.0)) is sure
+        assert untrained.ground(f, m, sure, {"milk box"}, GroundingConfig(min_ratio=1.0)) is sure
+        assert untrained.ground(f, m, sure, {"cup"}, cfg) is sure  # it names what the robot sees
 
 
-def test_translate_features_is_unchanged_without_objects_or_with_grounding_off(untrained: Translator) -> None:
-    feats = np.random.default_rng(1).standard_normal((12, untrained.feature_dim)).astype(np.float32)
-    plain = untrained.translate_features(feats)
-    assert untrained.translate_features(feats, seen=None) == plain
-    assert untrained.translate_features(feats, seen=set(), grounding=GroundingConfig(enabled=False)) == plain
+def test_the_committed_model_grounds_a_fixture_clip_unless_told_not_to() -> None:
+    """The committed model reads the fixture bag's cut_5 clip as *lefthand reach juicer*; for a robot
+    that sees no juicer the command names what it sees, and the decoder's own command is kept as
+    ``ungrounded``; without objects, or with grounding off, the command is the decoder's."""
+    from v2c_translator.bag import read_clips
+
+    fixtures = Path(__file__).resolve().parent / "fixtures"
+    (frames,) = [f for c, f in read_clips(fixtures / "translator_clips") if c == "S00018_cam01_S00018_cut_5"]
+    tr = Translator.load(Path(__file__).resolve().parents[1] / "models" / "translator")
+    seen = {"spoon", "spatula", "bowl", "orange", "table"}
+    plain = tr.translate_frames(frames)
+    assert unseen(plain.text, seen) is not None, plain  # the juicer (tests/fixtures/translator_clips.json)
+    grounded = tr.translate_frames(frames, seen=seen)
+    assert grounded.ungrounded == plain.text and grounded.text != plain.text
+    assert unseen(grounded.text, seen) is None and grounded.text.startswith("lefthand reach ")
+    assert tr.translate_frames(frames, seen=None) == plain
+    assert tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(enabled=False)) == plain
 
 
 def test_beam_without_constraint_is_unchanged_and_a_dead_end_finishes_nothing(untrained: Translator) -> None:

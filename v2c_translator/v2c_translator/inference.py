@@ -404,26 +404,27 @@ class Translator:
         first = self.translate_clips(features[None], mask[None], beam)[0]
         if seen is None or not grounding.enabled:
             return first
-        where = unseen(first.text, seen)
-        return first if where is None else self.ground(features, mask, first, where[0], seen, grounding)
+        return self.ground(features, mask, first, seen, grounding)
 
     def ground(
         self,
         features: np.ndarray,
         mask: np.ndarray,
         first: Translation,
-        keep: Sequence[str],
         seen: Collection[str],
         grounding: GroundingConfig,
     ) -> Translation:
-        """For one sampled and padded clip (``(n, D)`` features, ``(n,)`` mask) whose decoded command
-        ``first`` names an unseen object: the most probable command that starts with its words
-        ``keep`` and names ``seen`` objects (a beam search constrained by
-        :class:`~v2c_translator.grounding.GroundedGrammar`); ``first`` itself when there is none
-        at least ``grounding.min_ratio`` as probable."""
+        """For one sampled and padded clip (``(n, D)`` features, ``(n,)`` mask) decoded as ``first``:
+        ``first`` if it names only ``seen`` objects (or nothing), else the most probable command
+        that keeps its words up to the first phrase naming nothing seen
+        (:func:`~v2c_translator.grounding.unseen`) and names seen objects (a beam search
+        constrained by :class:`~v2c_translator.grounding.GroundedGrammar`), unless there is none
+        at least ``grounding.min_ratio`` as probable: then ``first``."""
+        where = unseen(first.text, seen)
         grammar = GroundedGrammar(seen, self.vocab.words)
-        if grammar.empty:
+        if where is None or grammar.empty:
             return first
+        keep = where[0]
         vocab = self.vocab
         forced = [vocab.id(w) for w in keep]
 
@@ -452,6 +453,13 @@ class Translator:
         boxes = hand_boxes(frames)[picked] if self.extractor.hand else None
         return self.extract(frames[picked], boxes)
 
-    def translate_frames(self, frames: np.ndarray, beam: int = 1) -> Translation:
-        """All of one clip's ``(T, H, W, 3)`` uint8 RGB frames → its command (:meth:`clip_features`)."""
-        return self.translate_features(self.clip_features(frames), beam)
+    def translate_frames(
+        self,
+        frames: np.ndarray,
+        beam: int = 1,
+        seen: Collection[str] | None = None,
+        grounding: GroundingConfig = DEFAULT_GROUNDING,
+    ) -> Translation:
+        """All of one clip's ``(T, H, W, 3)`` uint8 RGB frames → its command (:meth:`clip_features`;
+        ``seen``, ``grounding``: as :meth:`translate_features`)."""
+        return self.translate_features(self.clip_features(frames), beam, seen, grounding)

@@ -152,7 +152,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for arg in args.inputs:
             for clip, frames, mask, truth in iter_clips(arg, tr.n_frames):
                 if mask is None:
-                    t = tr.translate_features(tr.clip_features(frames), args.beam, seen, grounding)
+                    t = tr.translate_frames(frames, args.beam, seen, grounding)
                 else:
                     feats = tr.extractor.clip_features(frames, mask)
                     t = tr.translate_sampled(feats, mask, args.beam, seen, grounding)
