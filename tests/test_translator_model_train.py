@@ -8,6 +8,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
+import torch
 
 from v2c_common.annotations import Annotation, read_annotations, write_annotations
 from v2c_translator import evaluation, train, translate_cli
@@ -140,3 +141,47 @@ def test_v2c_train_bad_config_is_a_one_line_error(tmp_path, capsys) -> None:
     assert "need at least --dataset and --out" in capsys.readouterr().err
     assert train.main(["--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "x"), "--quiet"]) == 1
     assert "no annotation file" in capsys.readouterr().err
+
+
+def test_an_interrupted_v2c_train_resumes_to_the_model_an_uninterrupted_run_gives(
+    tiny_dataset, tmp_path, monkeypatch, capsys
+) -> None:
+    monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
+
+    def argv(out: str) -> list[str]:  # dropout: the resumed run must also restore torch's global generator
+        return ["--dataset", str(tiny_dataset), "--out", str(tmp_path / out), "--arch", "paper", "--n-frames", "4",
+                "--hidden", "32", "--embed", "16", "--dropout", "0.3", "--lr", "0.02", "--batch-size", "2",
+                "--max-epochs", "6", "--patience", "6", "--seed", "3", "--threads", "1", "--quiet"]  # fmt: skip
+
+    assert train.main(argv("straight")) == 0
+    real, calls = train.evaluate_loss_and_exact, []
+
+    def stopped_in_epoch_4(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 4:
+            raise KeyboardInterrupt  # as a user's Ctrl-C, after epoch 4's training steps
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(train, "evaluate_loss_and_exact", stopped_in_epoch_4)
+    with pytest.raises(KeyboardInterrupt):
+        train.main(argv("cut"))
+    monkeypatch.setattr(train, "evaluate_loss_and_exact", real)
+    run = tmp_path / "cut"
+    checkpoint = run / train.CHECKPOINT
+    assert not (run / "model.pt").exists() and len(torch.load(checkpoint, weights_only=True)["history"]) == 3
+    capsys.readouterr()
+    # a new run into its folder, or a resume with another config, is refused and the checkpoint kept
+    assert train.main(argv("cut")) == 1
+    assert "holds an unfinished run (checkpoint.pt): pass --resume" in capsys.readouterr().err
+    assert train.main([*argv("cut"), "--lr", "0.01", "--resume"]) == 1
+    assert "was saved by another run: it differs in fit.lr, train.lr" in capsys.readouterr().err
+    assert checkpoint.is_file()
+
+    assert train.main([*argv("cut"), "--resume"]) == 0
+    assert not checkpoint.exists() and not checkpoint.with_name("checkpoint.pt.tmp").exists()
+    straight, resumed = (json.loads((tmp_path / r / "metrics.json").read_text()) for r in ("straight", "cut"))
+    drop = lambda h: {k: v for k, v in h.items() if k != "seconds"}  # noqa: E731
+    assert [drop(h) for h in resumed["history"]] == [drop(h) for h in straight["history"]]
+    assert len(resumed["history"]) == 6 and resumed["test"] == straight["test"]
+    a, b = (torch.load(tmp_path / r / "model.pt", weights_only=True) for r in ("straight", "cut"))
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)

@@ -6,7 +6,9 @@ The run folder is a model folder (see :mod:`v2c_translator.inference`) plus ``cu
 (per-epoch history, best epoch, every metric on validation and test splits, and the gap
 between validation and test). The model kept is the epoch with the best validation exact
 match (ties: lower validation loss); test splits are scored once, after selection, with the
-saved weights. Training stops early after ``patience`` epochs without improvement.
+saved weights. Training stops early after ``patience`` epochs without improvement. An unfinished
+run keeps its whole training state in ``checkpoint.pt`` (saved after every epoch): ``--resume``
+goes on from it and ends with the model an uninterrupted run ends with.
 """
 
 from __future__ import annotations
@@ -149,8 +151,17 @@ def fit(
     grad_clip: float = 5.0,
     seed: int = 0,
     progress: bool = True,
+    checkpoint: Path | None = None,
+    run_key: dict | None = None,
 ) -> tuple[Captioner, list[Epoch], int]:
     """Train a :class:`Captioner` with Adam and masked cross-entropy; keep the best validation epoch.
+
+    Args:
+        checkpoint: if given, the whole training state is saved there after every epoch, and a
+            run whose file is already there continues from its last epoch: the result is the
+            same as an uninterrupted run's (the weights bit for bit on the same thread count).
+        run_key: what the run depends on (JSON-able), stored in the checkpoint; resuming a
+            checkpoint whose key differs is a :class:`ValueError` naming the entries that differ.
 
     Returns:
         ``(model with the best epoch's weights, history, best epoch)`` (epochs count from 1).
@@ -163,9 +174,23 @@ def fit(
     inputs, targets = encode_targets(vocab, train.commands, model_cfg.max_words)
     history: list[Epoch] = []
     best_key, best_state, best_epoch, stale = None, None, 0, 0
+    key = {"model": asdict(model_cfg), "vocab": vocab.words, "clips": list(train.clip_ids)}
+    key |= {"fit": {"lr": lr, "batch_size": batch_size, "max_epochs": max_epochs, "patience": patience}}
+    key["fit"] |= {"grad_clip": grad_clip, "seed": seed}
+    key |= run_key or {}
+    if checkpoint is not None and checkpoint.is_file():
+        state = load_checkpoint(checkpoint, key)
+        model.load_state_dict(state["model"])
+        opt.load_state_dict(state["optimizer"])
+        gen.set_state(state["batch_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        history = [Epoch(**h) for h in state["history"]]
+        best_key, best_state, best_epoch, stale = (state[k] for k in ("best_key", "best_state", "best_epoch", "stale"))
+    start = len(history) + 1 if stale < patience else max_epochs + 1  # a stopped run has nothing left
     bar = tqdm(
-        range(1, max_epochs + 1), desc=f"train {model_cfg.arch}-{model_cfg.rnn}", unit="epoch", disable=not progress
-    )
+        range(start, max_epochs + 1), desc=f"train {model_cfg.arch}-{model_cfg.rnn}", unit="epoch",
+        disable=not progress, initial=len(history), total=max_epochs,
+    )  # fmt: skip
     for epoch in bar:
         t0 = time.perf_counter()
         model.train()
@@ -186,16 +211,66 @@ def fit(
         val_loss, val_exact = evaluate_loss_and_exact(model, vocab, val)
         history.append(Epoch(epoch, total / len(order), val_loss, val_exact, time.perf_counter() - t0))
         bar.set_postfix(loss=f"{total / len(order):.3f}", val_loss=f"{val_loss:.3f}", val_exact=f"{val_exact:.3f}")
-        key = (val_exact, -val_loss)
-        if best_key is None or key > best_key:
-            best_key, best_epoch, stale = key, epoch, 0
+        score = (val_exact, -val_loss)
+        if best_key is None or score > best_key:
+            best_key, best_epoch, stale = score, epoch, 0
             best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
         else:
             stale += 1
-            if stale >= patience:
-                break
+        if checkpoint is not None:
+            save_checkpoint(
+                checkpoint, key=key, model=model.state_dict(), optimizer=opt.state_dict(), batch_rng=gen.get_state(),
+                torch_rng=torch.get_rng_state(), history=[asdict(h) for h in history], best_key=best_key,
+                best_state=best_state, best_epoch=best_epoch, stale=stale,
+            )  # fmt: skip
+        if stale >= patience:
+            break
     model.load_state_dict(best_state)
     return model.eval(), history, best_epoch
+
+
+CHECKPOINT = "checkpoint.pt"
+"""The file in a run folder that holds an unfinished run's state (removed when the run finishes)."""
+CHECKPOINT_FORMAT = 1
+
+
+def save_checkpoint(path: Path, **state: object) -> None:
+    """Write :func:`fit`'s training state to ``path`` atomically (a run killed while saving keeps
+    the previous epoch's)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save({"format": CHECKPOINT_FORMAT, **state}, tmp)
+    tmp.replace(path)
+
+
+def load_checkpoint(path: Path, key: dict) -> dict:
+    """The training state saved in ``path`` by :func:`fit`, checked against the resuming run's ``key``.
+
+    Raises:
+        ValueError: not a v2c-train checkpoint, or saved by a run that differs from ``key``.
+    """
+    try:
+        state = torch.load(path, weights_only=True)
+    except Exception as e:  # torch raises pickle, zip and runtime errors alike for a damaged file
+        raise ValueError(f"{path}: not a readable v2c-train checkpoint ({e})") from e
+    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
+        raise ValueError(f"{path}: not a v2c-train checkpoint (format {CHECKPOINT_FORMAT})")
+    differ = _differences(state["key"], key)
+    if differ:
+        raise ValueError(f"{path} was saved by another run: it differs in {', '.join(differ)}")
+    return state
+
+
+def _differences(a: dict, b: dict, prefix: str = "") -> list[str]:
+    """The (dotted) keys whose values differ between two nested dicts."""
+    out: list[str] = []
+    for k in sorted(a.keys() | b.keys()):
+        x, y = a.get(k), b.get(k)
+        if isinstance(x, dict) and isinstance(y, dict):
+            out += _differences(x, y, f"{prefix}{k}.")
+        elif x != y:
+            out.append(f"{prefix}{k}")
+    return out
 
 
 def plot_curves(runs: Sequence[tuple[str, Sequence[Epoch], int]], path: Path, title: str = "") -> None:
@@ -227,8 +302,16 @@ def plot_curves(runs: Sequence[tuple[str, Sequence[Epoch], int]], path: Path, ti
     plt.close(fig)
 
 
-def run(cfg: TrainConfig, progress: bool = True) -> dict:
+def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
     """Extract/cache features, train, select on validation, save the run folder, score val and test.
+
+    The training state is saved to ``<out>/checkpoint.pt`` after every epoch and removed when the
+    run is done; ``resume`` continues an unfinished run from it (the same config, except
+    ``threads``), giving the model an uninterrupted run gives.
+
+    Raises:
+        ValueError: ``out`` holds an unfinished run and ``resume`` is false, or its checkpoint was
+            saved by a different config.
 
     Returns:
         The metrics written to ``metrics.json``.
@@ -236,6 +319,13 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     from v2c_translator.features import FeatureExtractor, cache_split
     from v2c_translator.inference import HAND_NET, save_model
 
+    out = Path(cfg.out)
+    checkpoint = out / CHECKPOINT
+    if checkpoint.is_file() and not resume:
+        raise ValueError(f"{out} holds an unfinished run ({CHECKPOINT}): pass --resume to go on with it, or remove it")
+    if resume:
+        done = f"from {checkpoint}" if checkpoint.is_file() else f"from the start (no {checkpoint})"
+        print(f"v2c-train: resuming {done}", file=sys.stderr)
     torch.set_num_threads(cfg.threads)
     seed_everything(cfg.seed)
     ext = FeatureExtractor(cfg.extractor, hand_net=cfg.hand_net or None)
@@ -251,8 +341,8 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     model, history, best = fit(
         model_cfg, vocab, splits[cfg.train_split], splits[cfg.val_split], lr=cfg.lr, batch_size=cfg.batch_size,
         max_epochs=cfg.max_epochs, patience=cfg.patience, grad_clip=cfg.grad_clip, seed=cfg.seed, progress=progress,
+        checkpoint=checkpoint, run_key={"train": {k: v for k, v in asdict(cfg).items() if k not in ("out", "threads")}},
     )  # fmt: skip
-    out = Path(cfg.out)
     extra = {"train": asdict(cfg), "dataset": _dataset_info(Path(cfg.dataset)), "seed": cfg.seed, "trained": True}
     save_model(out, model, vocab, cfg.extractor, extra=extra)
     if cfg.hand_net:
@@ -261,6 +351,7 @@ def run(cfg: TrainConfig, progress: bool = True) -> dict:
     metrics |= score_splits(out, splits, cfg.val_split, [test_key(t) for t in cfg.test_splits])
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     plot_curves([("", history, best)], out / "curves.png")
+    checkpoint.unlink(missing_ok=True)
     return metrics
 
 
@@ -399,6 +490,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         else:
             p.add_argument(flag, type=type(f.default) if f.default is not dataclasses.MISSING else str)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--resume", action="store_true",
+        help=f"go on with an unfinished run in --out from its {CHECKPOINT} (saved after every epoch; same config)",
+    )  # fmt: skip
     args = p.parse_args(argv)
     values: dict = {}
     try:
@@ -422,7 +517,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if "test_splits" in values:
             values["test_splits"] = tuple(values["test_splits"])
         cfg = TrainConfig(**values)
-        metrics = run(cfg, progress=not args.quiet)
+        metrics = run(cfg, progress=not args.quiet, resume=args.resume)
     except TypeError as e:
         print(f"v2c-train: bad configuration ({e}); need at least --dataset and --out", file=sys.stderr)
         return 2
