@@ -114,3 +114,42 @@ def test_hand_tune_then_train_and_translate(tiny_dataset, tmp_path, monkeypatch,
     (run / HAND_NET).unlink()
     with pytest.raises(ModelLoadError, match=f"missing {HAND_NET}"):
         Translator.load(run)
+
+
+def test_an_interrupted_hand_tune_resumes_to_the_network_an_uninterrupted_run_gives(
+    tiny_dataset, tmp_path, monkeypatch, capsys
+) -> None:
+    monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
+
+    def argv(out: str, *more: str) -> list[str]:  # dropout 0.5 and random frame draws: both generators matter
+        return [str(tiny_dataset), "--out", str(tmp_path / out), "--n-frames", "4", "--frames", "3", "--batch-size",
+                "2", "--max-epochs", "4", "--patience", "4", "--lr", "0.001", "--head-lr", "0.01", "--seed", "5",
+                "--quiet", *more]  # fmt: skip
+
+    assert hand_tune.main(argv("straight.pt")) == 0
+    real, calls = hand_tune.accuracy, []
+
+    def stopped_in_epoch_3(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 3:
+            raise KeyboardInterrupt  # after epoch 3's training steps
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(hand_tune, "accuracy", stopped_in_epoch_3)
+    with pytest.raises(KeyboardInterrupt):
+        hand_tune.main(argv("cut.pt"))
+    monkeypatch.setattr(hand_tune, "accuracy", real)
+    saved = hand_tune.checkpoint_path(tmp_path / "cut.pt")
+    assert saved.name == "cut.checkpoint.pt" and not (tmp_path / "cut.pt").exists()
+    assert len(torch.load(saved, weights_only=True)["history"]) == 2
+    capsys.readouterr()
+    assert hand_tune.main(argv("cut.pt")) == 1
+    assert "cut.checkpoint.pt holds an unfinished run: pass --resume" in capsys.readouterr().err
+    assert hand_tune.main(argv("cut.pt", "--frames", "2", "--resume")) == 1
+    assert "was saved by another run: it differs in config.frames" in capsys.readouterr().err
+
+    assert hand_tune.main(argv("cut.pt", "--resume")) == 0 and not saved.exists()
+    a, b = (torch.load(tmp_path / f, weights_only=True) for f in ("straight.pt", "cut.pt"))
+    assert [dict(h, seconds=0) for h in a["history"]] == [dict(h, seconds=0) for h in b["history"]]
+    assert len(b["history"]) == 4 and a["best_epoch"] == b["best_epoch"]
+    assert a["tail"].keys() == b["tail"].keys() and all(torch.equal(a["tail"][k], b["tail"][k]) for k in a["tail"])

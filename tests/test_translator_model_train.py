@@ -172,7 +172,7 @@ def test_an_interrupted_v2c_train_resumes_to_the_model_an_uninterrupted_run_give
     capsys.readouterr()
     # a new run into its folder, or a resume with another config, is refused and the checkpoint kept
     assert train.main(argv("cut")) == 1
-    assert "holds an unfinished run (checkpoint.pt): pass --resume" in capsys.readouterr().err
+    assert "checkpoint.pt holds an unfinished run: pass --resume" in capsys.readouterr().err
     assert train.main([*argv("cut"), "--lr", "0.01", "--resume"]) == 1
     assert "was saved by another run: it differs in fit.lr, train.lr" in capsys.readouterr().err
     assert checkpoint.is_file()

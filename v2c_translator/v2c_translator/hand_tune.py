@@ -36,6 +36,7 @@ from tqdm import tqdm
 
 from v2c_common.language import CommandParseError, parse
 from v2c_common.seeding import seed_everything
+from v2c_translator import checkpoint as ckpt
 
 FORMAT = "v2c-hand-tune/1"
 
@@ -193,12 +194,32 @@ def accuracy(probe: ObjectProbe, maps: np.ndarray, masks: np.ndarray, labels: Se
     return right / max(1, len(labels))
 
 
-def tune(cfg: HandTuneConfig, progress: bool = True) -> dict:
+def checkpoint_path(out: str | Path) -> Path:
+    """Where :func:`tune` keeps an unfinished run's state: ``hand.pt`` → ``hand.checkpoint.pt``."""
+    return Path(out).with_suffix(".checkpoint.pt")
+
+
+def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> dict:
     """Fine-tune, keep the best validation epoch, write ``cfg.out``.
+
+    The training state is saved to :func:`checkpoint_path` after every epoch and removed when the
+    file is written; ``resume`` goes on from it (the same config, except ``threads``; the frozen
+    front's maps are computed again), ending with the network an uninterrupted run ends with.
+
+    Raises:
+        ValueError: an unfinished run's checkpoint is there and ``resume`` is false, or it was
+            saved by a different config.
 
     Returns:
         The record written (without the weights): classes, best epoch, history, config.
     """
+    saved = checkpoint_path(cfg.out)
+    ckpt.refuse_leftover(saved, resume)
+    if resume:
+        print(
+            f"v2c-hand-tune: resuming {f'from {saved}' if saved.is_file() else f'from the start (no {saved})'}",
+            file=sys.stderr,
+        )
     torch.set_num_threads(cfg.threads)
     rng = seed_everything(cfg.seed)
     net = _pretrained(cfg.backbone)
@@ -217,7 +238,19 @@ def tune(cfg: HandTuneConfig, progress: bool = True) -> dict:
     )
     history: list[dict] = []
     best, best_state, bad = -1.0, None, 0
-    bar = tqdm(range(cfg.max_epochs), desc="hand tune", unit="epoch", disable=not progress)
+    key = {"config": {k: v for k, v in asdict(cfg).items() if k not in ("out", "threads")}, "classes": classes}
+    if resume and saved.is_file():
+        state = ckpt.load(saved, key)
+        probe.load_state_dict(state["probe"])
+        opt.load_state_dict(state["optimizer"])
+        rng.bit_generator.state = json.loads(state["numpy_rng"])
+        torch.set_rng_state(state["torch_rng"])
+        history, best, best_state, bad = (state[k] for k in ("history", "best", "best_state", "bad"))
+    first = len(history) if bad < cfg.patience else cfg.max_epochs  # a stopped run has nothing left
+    bar = tqdm(
+        range(first, cfg.max_epochs), desc="hand tune", unit="epoch", disable=not progress, initial=len(history),
+        total=cfg.max_epochs,
+    )  # fmt: skip
     for epoch in bar:
         t0, total = time.perf_counter(), 0.0
         probe.train()
@@ -251,8 +284,12 @@ def tune(cfg: HandTuneConfig, progress: bool = True) -> dict:
             best, best_state, bad = acc, copy.deepcopy(probe.tail.state_dict()), 0
         else:
             bad += 1
-            if bad >= cfg.patience:
-                break
+        ckpt.save(
+            saved, key, probe=probe.state_dict(), optimizer=opt.state_dict(), torch_rng=torch.get_rng_state(),
+            numpy_rng=json.dumps(rng.bit_generator.state), history=history, best=best, best_state=best_state, bad=bad,
+        )  # fmt: skip
+        if bad >= cfg.patience:
+            break
     best_epoch = max(history, key=lambda h: (h["val_object_acc"], -h["epoch"]))["epoch"]
     record = {
         "format": FORMAT, "config": asdict(cfg), "classes": classes, "best_epoch": best_epoch,
@@ -262,6 +299,7 @@ def tune(cfg: HandTuneConfig, progress: bool = True) -> dict:
     out.parent.mkdir(parents=True, exist_ok=True)
     tail = {k: v.half() if v.is_floating_point() else v for k, v in best_state.items()}  # type: ignore[union-attr]
     torch.save(record | {"tail": tail}, out)
+    saved.unlink(missing_ok=True)
     return record
 
 
@@ -321,10 +359,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         if f.name not in ("dataset", "out"):
             p.add_argument(f"--{f.name.replace('_', '-')}", type=type(f.default), default=f.default)
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    p.add_argument(
+        "--resume", action="store_true",
+        help="go on with an unfinished run from OUT's .checkpoint.pt (saved after every epoch; same config)",
+    )  # fmt: skip
     args = vars(p.parse_args(argv))
-    quiet = args.pop("quiet")
+    quiet, resume = args.pop("quiet"), args.pop("resume")
     try:
-        record = tune(HandTuneConfig(**args), progress=not quiet)
+        record = tune(HandTuneConfig(**args), progress=not quiet, resume=resume)
     except (OSError, ValueError) as e:
         print(f"v2c-hand-tune: {e}", file=sys.stderr)
         return 1

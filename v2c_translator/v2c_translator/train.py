@@ -28,6 +28,7 @@ from tqdm import tqdm
 
 from v2c_common.seeding import seed_everything
 from v2c_common.vocabulary import Vocabulary
+from v2c_translator import checkpoint as ckpt
 from v2c_translator.features import EXTRACTORS, FeatureSet
 from v2c_translator.models import ARCHS, PAD_ID, RNNS, Captioner, ModelConfig, greedy_decode, sequence_loss
 
@@ -179,7 +180,7 @@ def fit(
     key["fit"] |= {"grad_clip": grad_clip, "seed": seed}
     key |= run_key or {}
     if checkpoint is not None and checkpoint.is_file():
-        state = load_checkpoint(checkpoint, key)
+        state = ckpt.load(checkpoint, key)
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
         gen.set_state(state["batch_rng"])
@@ -218,8 +219,8 @@ def fit(
         else:
             stale += 1
         if checkpoint is not None:
-            save_checkpoint(
-                checkpoint, key=key, model=model.state_dict(), optimizer=opt.state_dict(), batch_rng=gen.get_state(),
+            ckpt.save(
+                checkpoint, key, model=model.state_dict(), optimizer=opt.state_dict(), batch_rng=gen.get_state(),
                 torch_rng=torch.get_rng_state(), history=[asdict(h) for h in history], best_key=best_key,
                 best_state=best_state, best_epoch=best_epoch, stale=stale,
             )  # fmt: skip
@@ -231,46 +232,6 @@ def fit(
 
 CHECKPOINT = "checkpoint.pt"
 """The file in a run folder that holds an unfinished run's state (removed when the run finishes)."""
-CHECKPOINT_FORMAT = 1
-
-
-def save_checkpoint(path: Path, **state: object) -> None:
-    """Write :func:`fit`'s training state to ``path`` atomically (a run killed while saving keeps
-    the previous epoch's)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save({"format": CHECKPOINT_FORMAT, **state}, tmp)
-    tmp.replace(path)
-
-
-def load_checkpoint(path: Path, key: dict) -> dict:
-    """The training state saved in ``path`` by :func:`fit`, checked against the resuming run's ``key``.
-
-    Raises:
-        ValueError: not a v2c-train checkpoint, or saved by a run that differs from ``key``.
-    """
-    try:
-        state = torch.load(path, weights_only=True)
-    except Exception as e:  # torch raises pickle, zip and runtime errors alike for a damaged file
-        raise ValueError(f"{path}: not a readable v2c-train checkpoint ({e})") from e
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise ValueError(f"{path}: not a v2c-train checkpoint (format {CHECKPOINT_FORMAT})")
-    differ = _differences(state["key"], key)
-    if differ:
-        raise ValueError(f"{path} was saved by another run: it differs in {', '.join(differ)}")
-    return state
-
-
-def _differences(a: dict, b: dict, prefix: str = "") -> list[str]:
-    """The (dotted) keys whose values differ between two nested dicts."""
-    out: list[str] = []
-    for k in sorted(a.keys() | b.keys()):
-        x, y = a.get(k), b.get(k)
-        if isinstance(x, dict) and isinstance(y, dict):
-            out += _differences(x, y, f"{prefix}{k}.")
-        elif x != y:
-            out.append(f"{prefix}{k}")
-    return out
 
 
 def plot_curves(runs: Sequence[tuple[str, Sequence[Epoch], int]], path: Path, title: str = "") -> None:
@@ -321,8 +282,7 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
 
     out = Path(cfg.out)
     checkpoint = out / CHECKPOINT
-    if checkpoint.is_file() and not resume:
-        raise ValueError(f"{out} holds an unfinished run ({CHECKPOINT}): pass --resume to go on with it, or remove it")
+    ckpt.refuse_leftover(checkpoint, resume)
     if resume:
         done = f"from {checkpoint}" if checkpoint.is_file() else f"from the start (no {checkpoint})"
         print(f"v2c-train: resuming {done}", file=sys.stderr)
