@@ -146,7 +146,7 @@ def test_an_interrupted_hand_tune_resumes_to_the_network_an_uninterrupted_run_gi
     assert hand_tune.main(argv("cut.pt")) == 1
     assert "cut.checkpoint.pt holds an unfinished run: pass --resume" in capsys.readouterr().err
     assert hand_tune.main(argv("cut.pt", "--frames", "2", "--resume")) == 1
-    assert "was saved by another run: it differs in config.frames" in capsys.readouterr().err
+    assert capsys.readouterr().err.strip().endswith("was saved by another run: it differs in config.frames")
 
     assert hand_tune.main(argv("cut.pt", "--resume")) == 0 and not saved.exists()
     a, b = (torch.load(tmp_path / f, weights_only=True) for f in ("straight.pt", "cut.pt"))

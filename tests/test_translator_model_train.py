@@ -174,7 +174,8 @@ def test_an_interrupted_v2c_train_resumes_to_the_model_an_uninterrupted_run_give
     assert train.main(argv("cut")) == 1
     assert "checkpoint.pt holds an unfinished run: pass --resume" in capsys.readouterr().err
     assert train.main([*argv("cut"), "--lr", "0.01", "--resume"]) == 1
-    assert "was saved by another run: it differs in fit.lr, train.lr" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip()  # refused before the features load: only the config is compared
+    assert err.endswith("was saved by another run: it differs in train.lr")
     assert checkpoint.is_file()
 
     assert train.main([*argv("cut"), "--resume"]) == 0

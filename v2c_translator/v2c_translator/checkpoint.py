@@ -20,8 +20,12 @@ def save(path: Path, key: dict, **state: object) -> None:
     tmp.replace(path)
 
 
-def load(path: Path, key: dict) -> dict:
+def load(path: Path, key: dict, partial: bool = False) -> dict:
     """The state saved in ``path`` by :func:`save`, checked against the resuming run's ``key``.
+
+    Args:
+        partial: compare only the entries ``key`` has (to refuse a wrong resume early, before
+            the slow part of a run's set-up computes the rest of its key).
 
     Raises:
         ValueError: not a readable checkpoint, or saved by a run whose key differs (the message
@@ -33,7 +37,8 @@ def load(path: Path, key: dict) -> dict:
         raise ValueError(f"{path}: not a readable checkpoint ({str(e).splitlines()[0][:200]})") from e
     if not isinstance(state, dict) or state.get("format") != FORMAT:
         raise ValueError(f"{path}: not a {FORMAT} file")
-    differ = differences(state["key"], key)
+    saved = {k: v for k, v in state["key"].items() if k in key} if partial else state["key"]
+    differ = differences(saved, key)
     if differ:
         raise ValueError(f"{path} was saved by another run: it differs in {', '.join(differ)}")
     return state

@@ -215,6 +215,9 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
     """
     saved = checkpoint_path(cfg.out)
     ckpt.refuse_leftover(saved, resume)
+    config_key = {"config": {k: v for k, v in asdict(cfg).items() if k not in ("out", "threads")}}
+    if resume and saved.is_file():
+        ckpt.load(saved, config_key, partial=True)  # a wrong config is refused before the maps are computed
     if resume:
         print(
             f"v2c-hand-tune: resuming {f'from {saved}' if saved.is_file() else f'from the start (no {saved})'}",
@@ -238,7 +241,7 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
     )
     history: list[dict] = []
     best, best_state, bad = -1.0, None, 0
-    key = {"config": {k: v for k, v in asdict(cfg).items() if k not in ("out", "threads")}, "classes": classes}
+    key = config_key | {"classes": classes}
     if resume and saved.is_file():
         state = ckpt.load(saved, key)
         probe.load_state_dict(state["probe"])

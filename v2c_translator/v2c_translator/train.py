@@ -283,6 +283,9 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
     out = Path(cfg.out)
     checkpoint = out / CHECKPOINT
     ckpt.refuse_leftover(checkpoint, resume)
+    run_key = {"train": {k: v for k, v in asdict(cfg).items() if k not in ("out", "threads")}}
+    if resume and checkpoint.is_file():
+        ckpt.load(checkpoint, run_key, partial=True)  # a wrong config is refused before the features load
     if resume:
         done = f"from {checkpoint}" if checkpoint.is_file() else f"from the start (no {checkpoint})"
         print(f"v2c-train: resuming {done}", file=sys.stderr)
@@ -301,7 +304,7 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
     model, history, best = fit(
         model_cfg, vocab, splits[cfg.train_split], splits[cfg.val_split], lr=cfg.lr, batch_size=cfg.batch_size,
         max_epochs=cfg.max_epochs, patience=cfg.patience, grad_clip=cfg.grad_clip, seed=cfg.seed, progress=progress,
-        checkpoint=checkpoint, run_key={"train": {k: v for k, v in asdict(cfg).items() if k not in ("out", "threads")}},
+        checkpoint=checkpoint, run_key=run_key,
     )  # fmt: skip
     extra = {"train": asdict(cfg), "dataset": _dataset_info(Path(cfg.dataset)), "seed": cfg.seed, "trained": True}
     save_model(out, model, vocab, cfg.extractor, extra=extra)
