@@ -1,4 +1,5 @@
-"""Translation metrics: the wrapper returns pycocoevalcap's numbers unchanged; exact and per-slot accuracy."""
+"""Translation metrics: the wrapper returns pycocoevalcap's numbers unchanged; exact, task and per-slot
+accuracy; the naming ceiling."""
 
 from __future__ import annotations
 
@@ -15,9 +16,12 @@ from v2c_translator.evaluation import (
     command_accuracy,
     confusions_table,
     examples_table,
+    naming_ceiling,
+    naming_table,
     results_table,
     score,
     slot_confusions,
+    task_of,
 )
 
 REFS = {
@@ -60,6 +64,7 @@ def test_exact_and_slot_accuracy() -> None:
     hyps = [HYPS[k] for k in "abcde"]
     acc = command_accuracy(refs, hyps)
     assert acc["exact_match"] == pytest.approx(2 / 5)
+    assert acc["task_acc"] == pytest.approx(2 / 5)  # no other spelling among them
     assert acc["hand_acc"] == pytest.approx(4 / 5)  # b has the wrong hand
     assert acc["verb_acc"] == pytest.approx(4 / 5)  # d: carry for transfer
     assert acc["object_acc"] == pytest.approx(5 / 5)
@@ -67,6 +72,7 @@ def test_exact_and_slot_accuracy() -> None:
     bad = command_accuracy(["righthand take cup"], ["righthand take xyzzy"])
     assert bad == {
         "exact_match": 0.0,
+        "task_acc": 0.0,
         "hand_acc": 0.0,
         "verb_acc": 0.0,
         "object_acc": 0.0,
@@ -75,6 +81,42 @@ def test_exact_and_slot_accuracy() -> None:
     }
     with pytest.raises(ValueError):
         command_accuracy(["garbage"], [])
+
+
+def test_task_accuracy_and_naming_ceiling() -> None:
+    # one video named two ways: the milk box is taken (the catalog's actor) in both
+    assert (
+        task_of("righthand take milk")
+        == task_of("righthand take milk box")
+        == (
+            "righthand",
+            "take",
+            "milk box",
+            None,
+            None,
+        )
+    )
+    assert task_of("lefthand take milk") != task_of("righthand take milk")
+    # the same carrier and cup, other contents: other videos
+    assert task_of("righthand pour milk to cup") != task_of("righthand pour coffee to cup")
+    assert task_of("righthand reach pan handle") == task_of("righthand reach pan")
+    assert task_of("lefthand open cabinet") == "lefthand open cabinet"  # not a SIM-V2C task: its own
+    acc = command_accuracy(["righthand take milk", "righthand take milk box"], ["righthand take milk box"] * 2)
+    assert acc["exact_match"] == 0.5 and acc["task_acc"] == 1.0 and acc["object_acc"] == 0.5
+
+    train = ["righthand take milk box"] * 2 + ["righthand take milk", "lefthand take cup", "lefthand take bowl"]
+    table = naming_table(train)
+    assert table[task_of("righthand take milk")] == "righthand take milk box"
+    assert naming_table(["righthand take milk", "righthand take milk box"]) == {
+        task_of("righthand take milk"): "righthand take milk"  # a tie: the alphabetically first
+    }
+    refs = ["righthand take milk", "righthand take milk box", "lefthand take cup", "lefthand take spoon"]
+    # the milk spelt the other way and the spoon (never seen in training) are out of reach
+    assert naming_ceiling(train, refs) == pytest.approx(2 / 4)
+    assert naming_ceiling(refs[1:], refs[1:]) == pytest.approx(1.0)  # every task spelt one way
+    assert naming_ceiling(refs, refs) == pytest.approx(3 / 4)  # the milk's tie goes to "milk"
+    with pytest.raises(ValueError, match="at least one"):
+        naming_ceiling(train, [])
 
 
 def test_tables() -> None:

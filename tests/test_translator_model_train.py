@@ -82,6 +82,10 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     assert written["results"]["test"][str(run)]["exact_match"] == 1.0
     truth = {a.clip_id: a.command for a in read_annotations(tiny_dataset / "test.txt")}
     assert written["predictions"]["test"][str(run)] == truth  # every clip's prediction, all exact
+    assert written["results"]["test"][str(run)]["task_acc"] == 1.0 and "| Task (spelling aside) |" in table
+    train_commands = [a.command for a in read_annotations(tiny_dataset / "train.txt")]
+    ceiling = evaluation.naming_ceiling(train_commands, list(truth.values()))
+    assert written["naming_ceiling"] == {"test": ceiling} and f"Naming ceiling: {100 * ceiling:.1f}%" in md.read_text()
     assert evaluation.main(["--model", str(tmp_path / "none"), "--dataset", str(tiny_dataset)]) == 1
     assert "no such model folder" in capsys.readouterr().err
     # ROOT:SPLIT scores another dataset's split in the same table, named after its folder

@@ -3,7 +3,10 @@
 The COCO scorers are used unchanged, as the paper did: captions go through the PTB tokenizer
 (Java) and then BLEU_1-4, METEOR (Java), ROUGE_L and CIDEr. Exact match compares the whole
 command; per-slot accuracy compares the hand, verb, object and target of
-:func:`v2c_common.language.parse` (a prediction that does not parse gets every slot wrong).
+:func:`v2c_common.language.parse` (a prediction that does not parse gets every slot wrong); task
+accuracy compares what the commands show, spelling aside (:func:`task_of`: SIM-V2C, like IIT-V2C,
+names one object by several words), and :func:`naming_ceiling` is the exact match that a model
+recognising every clip's task would reach by spelling it as the training split most often does.
 ``main`` is ``v2c-eval translation``: it scores model folders on dataset splits and writes a
 results table in the paper's layout (rows: model × feature extractor), the commonest slot
 confusions, and (in its JSON) every clip's prediction.
@@ -16,9 +19,10 @@ import functools
 import json
 import sys
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Hashable, Iterable, Sequence
 from pathlib import Path
 
+from v2c_common.annotations import read_annotations
 from v2c_common.language import CommandParseError, parse
 
 COCO_METRICS: tuple[str, ...] = ("BLEU_1", "BLEU_2", "BLEU_3", "BLEU_4", "METEOR", "ROUGE_L", "CIDEr")
@@ -96,19 +100,62 @@ def _pair_slots(ref: str, hyp: str) -> tuple[dict[str, object], dict[str, object
     return rs, _slots(hyp)
 
 
+@functools.cache
+def _sim_tasks() -> dict:
+    from v2c_translator.dataset.catalog import TASK_BY_TEXT  # the simulator's catalog: loaded on first use
+
+    return TASK_BY_TEXT
+
+
+def task_of(command: str) -> Hashable:
+    """What a command shows, its spelling aside.
+
+    A SIM-V2C command (:data:`v2c_translator.dataset.catalog.TASK_BY_TEXT`) is its hand, verb,
+    the catalog object acted on, the target object and the content poured or stirred: ``righthand
+    take milk`` and ``righthand take milk box`` are both ``("righthand", "take", "milk box",
+    None, None)``, one video named two ways. Any other text (an IIT-V2C command the simulator
+    cannot show, a label, a prediction that does not parse) is its own task.
+    """
+    t = _sim_tasks().get(command)
+    return command if t is None else (t.command.hand, t.command.verb, t.actor, t.target, t.content)
+
+
+def naming_table(commands: Iterable[str]) -> dict[Hashable, str]:
+    """The commonest spelling of each task (:func:`task_of`) among ``commands``; ties go to the
+    alphabetically first."""
+    counts: dict[Hashable, Counter[str]] = {}
+    for c in commands:
+        counts.setdefault(task_of(c), Counter())[c] += 1
+    return {task: min(c, key=lambda text: (-c[text], text)) for task, c in counts.items()}
+
+
+def naming_ceiling(train_commands: Iterable[str], refs: Sequence[str]) -> float:
+    """The exact match (fraction) of a model that recognises every clip's task and spells it as
+    ``train_commands`` most often do (:func:`naming_table`): about the best a model trained on them
+    can do where one task has several spellings chosen apart from what the video shows (as
+    SIM-V2C's generator chooses them). A task the training commands never show counts as a miss."""
+    if not refs:
+        raise ValueError("need at least one reference")
+    table = naming_table(train_commands)
+    return sum(table.get(task_of(r)) == r for r in refs) / len(refs)
+
+
 def command_accuracy(refs: Sequence[str], hyps: Sequence[str]) -> dict[str, float]:
-    """Exact-match and per-slot accuracy (fractions) of ``hyps`` against single references ``refs``.
+    """Exact-match, task and per-slot accuracy (fractions) of ``hyps`` against single references ``refs``.
 
     Returns:
-        ``{"exact_match", "hand_acc", "verb_acc", "object_acc", "target_acc", "parse_rate"}``;
-        for labels (``garbage`` ...) the object slot is the label's words and the rest ``None``.
+        ``{"exact_match", "task_acc", "hand_acc", "verb_acc", "object_acc", "target_acc",
+        "parse_rate"}``; ``task_acc``: the same task as the reference, spelling aside
+        (:func:`task_of`); for labels (``garbage`` ...) the object slot is the label's words and
+        the rest ``None``.
     """
     if len(refs) != len(hyps) or not refs:
         raise ValueError(f"need equally many (>0) references and predictions, got {len(refs)} and {len(hyps)}")
     hits = dict.fromkeys(SLOTS, 0)
-    exact = parsed = 0
+    exact = parsed = task = 0
     for r, h in zip(refs, hyps, strict=True):
         exact += r == h
+        task += task_of(r) == task_of(h)
         rs, hs = _pair_slots(r, h)
         if hs is None:
             continue
@@ -116,7 +163,8 @@ def command_accuracy(refs: Sequence[str], hyps: Sequence[str]) -> dict[str, floa
         for s in SLOTS:
             hits[s] += rs[s] == hs[s]
     n = len(refs)
-    return {"exact_match": exact / n, **{f"{s}_acc": hits[s] / n for s in SLOTS}, "parse_rate": parsed / n}
+    slots = {f"{s}_acc": hits[s] / n for s in SLOTS}
+    return {"exact_match": exact / n, "task_acc": task / n, **slots, "parse_rate": parsed / n}
 
 
 def score(clip_ids: Sequence[str], refs: Sequence[str], hyps: Sequence[str]) -> dict[str, float]:
@@ -197,6 +245,28 @@ def examples_table(clip_ids: Sequence[str], refs: Sequence[str], hyps: Sequence[
     return "\n".join(lines) + "\n"
 
 
+def naming_section(scored: Sequence[tuple], train_commands: Sequence[str]) -> str:
+    """Markdown: each model's exact match beside its task accuracy (spelling aside), and the
+    split's :func:`naming_ceiling` from ``train_commands`` (left out when there are none).
+
+    Args:
+        scored: ``(FeatureSet, predictions, model folder)`` per model, all on one split.
+        train_commands: the training split's commands.
+    """
+    lines = ["| Model folder | Exact | Task (spelling aside) |", "|---|---|---|"]
+    for fs, hyps, d in scored:
+        acc = command_accuracy(fs.commands, hyps)
+        lines.append(f"| {d} | {100 * acc['exact_match']:.1f}% | {100 * acc['task_acc']:.1f}% |")
+    text = "\n".join(lines) + "\n"
+    if train_commands:
+        ceiling = naming_ceiling(train_commands, scored[0][0].commands)
+        text += (
+            f"\nNaming ceiling: {100 * ceiling:.1f}% exact, for a model that recognises every clip's task and "
+            "spells it as the training split most often does (one task, several spellings: take milk, take milk box).\n"
+        )
+    return text
+
+
 def model_label(config: dict) -> str:
     """Row name of a model folder's config, e.g. ``Nguyen et al. 2018 LSTM`` (an ensemble:
     ``... LSTM, ensemble of 3``)."""
@@ -209,7 +279,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     """``v2c-eval translation``: score model folders on dataset splits; print and write the results table."""
     p = argparse.ArgumentParser(prog="v2c-eval translation", description=__doc__.splitlines()[0])
     p.add_argument("--model", action="append", required=True, type=Path, help="model folder (repeatable)")
-    p.add_argument("--dataset", required=True, type=Path, help="IIT-V2C-format dataset folder")
+    p.add_argument(
+        "--dataset",
+        required=True,
+        type=Path,
+        help="IIT-V2C-format dataset folder; its train split gives every split's naming ceiling",
+    )
     p.add_argument(
         "--split",
         action="append",
@@ -245,6 +320,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         results: dict[str, dict[str, dict]] = {}
         predictions: dict[str, dict[str, dict[str, str]]] = {}
         md = [f"# Translation results (beam {args.beam})\n"]
+        train_file = args.dataset / "train.txt"
+        train_commands = [a.command for a in read_annotations(train_file)] if train_file.is_file() else []
+        ceilings: dict[str, float] = {}
         for entry in splits:
             root, name = split_source(str(args.dataset), entry)
             if not Path(root).is_dir():
@@ -261,12 +339,16 @@ def main(argv: Sequence[str] | None = None) -> int:
                 rows.append((model_label(tr.config), tr.extractor_name, m))
                 scored.append((fs, hyps, d))
             table = results_table(rows)
-            print(f"\n## {split}\n\n{table}")
+            naming = naming_section(scored, train_commands)
+            print(f"\n## {split}\n\n{table}\n{naming}")
+            if train_commands:
+                ceilings[split] = naming_ceiling(train_commands, scored[0][0].commands)
             fs, hyps, d = scored[0]
             md += [
                 f"## Split `{split}`\n",
                 table,
-                f"\nExamples ({d}):\n",
+                naming,
+                f"Examples ({d}):\n",
                 examples_table(fs.clip_ids, fs.commands, hyps, args.examples),
             ]
             for fs, hyps, d in scored:
@@ -282,7 +364,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.markdown.write_text("\n".join(md))
     if args.json:
         args.json.write_text(
-            json.dumps({"beam": args.beam, "results": results, "predictions": predictions}, indent=2) + "\n"
+            json.dumps(
+                {"beam": args.beam, "results": results, "naming_ceiling": ceilings, "predictions": predictions},
+                indent=2,
+            )
+            + "\n"
         )
     return 0
 
