@@ -245,21 +245,18 @@ def examples_table(clip_ids: Sequence[str], refs: Sequence[str], hyps: Sequence[
     return "\n".join(lines) + "\n"
 
 
-def naming_section(scored: Sequence[tuple], train_commands: Sequence[str]) -> str:
+def naming_section(rows: Sequence[tuple[str, dict[str, float]]], ceiling: float | None) -> str:
     """Markdown: each model's exact match beside its task accuracy (spelling aside), and the
-    split's :func:`naming_ceiling` from ``train_commands`` (left out when there are none).
+    split's :func:`naming_ceiling` (left out when ``None``).
 
     Args:
-        scored: ``(FeatureSet, predictions, model folder)`` per model, all on one split.
-        train_commands: the training split's commands.
+        rows: ``(model folder, metrics from score())`` per model, all on one split.
+        ceiling: the split's naming ceiling (fraction), or ``None``.
     """
     lines = ["| Model folder | Exact | Task (spelling aside) |", "|---|---|---|"]
-    for fs, hyps, d in scored:
-        acc = command_accuracy(fs.commands, hyps)
-        lines.append(f"| {d} | {100 * acc['exact_match']:.1f}% | {100 * acc['task_acc']:.1f}% |")
+    lines += [f"| {d} | {100 * m['exact_match']:.1f}% | {100 * m['task_acc']:.1f}% |" for d, m in rows]
     text = "\n".join(lines) + "\n"
-    if train_commands:
-        ceiling = naming_ceiling(train_commands, scored[0][0].commands)
+    if ceiling is not None:
         text += (
             f"\nNaming ceiling: {100 * ceiling:.1f}% exact, for a model that recognises every clip's task and "
             "spells it as the training split most often does (one task, several spellings: take milk, take milk box).\n"
@@ -339,10 +336,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 rows.append((model_label(tr.config), tr.extractor_name, m))
                 scored.append((fs, hyps, d))
             table = results_table(rows)
-            naming = naming_section(scored, train_commands)
-            print(f"\n## {split}\n\n{table}\n{naming}")
             if train_commands:
                 ceilings[split] = naming_ceiling(train_commands, scored[0][0].commands)
+            naming = naming_section([(str(d), results[split][str(d)]) for d in args.model], ceilings.get(split))
+            print(f"\n## {split}\n\n{table}\n{naming}")
             fs, hyps, d = scored[0]
             md += [
                 f"## Split `{split}`\n",
