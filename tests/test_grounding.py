@@ -92,8 +92,8 @@ def test_constrained_beam_keeps_the_words_before_and_scores_with_the_model(untra
 
 
 def test_the_committed_model_grounds_a_fixture_clip_unless_told_not_to() -> None:
-    """The committed model reads the fixture bag's cut_5 clip as *lefthand reach juicer*; for a robot
-    that sees no juicer the command names what it sees, and the decoder's own command is kept as
+    """The committed model reads the fixture bag's cut_5 clip as *lefthand reach kettle*; for a robot
+    that sees no kettle the command names what it sees, and the decoder's own command is kept as
     ``ungrounded``; without objects, or with grounding off, the command is the decoder's."""
     from v2c_translator.bag import read_clips
 
@@ -102,7 +102,7 @@ def test_the_committed_model_grounds_a_fixture_clip_unless_told_not_to() -> None
     tr = Translator.load(Path(__file__).resolve().parents[1] / "models" / "translator")
     seen = {"spoon", "spatula", "bowl", "orange", "table"}
     plain = tr.translate_frames(frames)
-    assert unseen(plain.text, seen) is not None, plain  # the juicer (tests/fixtures/translator_clips.json)
+    assert unseen(plain.text, seen) is not None, plain  # the kettle (tests/fixtures/translator_clips.json)
     grounded = tr.translate_frames(frames, seen=seen)
     assert grounded.ungrounded == plain.text and grounded.text != plain.text
     assert unseen(grounded.text, seen) is None and grounded.text.startswith("lefthand reach ")

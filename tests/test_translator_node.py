@@ -197,7 +197,7 @@ def test_bag_through_translator_equals_offline_translate(
 
 SEEN = ("spoon", "spatula", "bowl", "orange", "table")
 """What the grounding test's robot sees: the committed model's commands for two of the bag's clips
-name something else (an egg, a juicer)."""
+name something else (an egg, a kettle)."""
 
 
 def test_commands_are_grounded_in_the_objects_the_vision_node_reports(start_node, probe, tmp_path, ros_domain) -> None:
