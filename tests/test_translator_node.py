@@ -306,7 +306,9 @@ def test_bad_input_is_reported_and_the_node_keeps_running(start_node, probe, unt
     assert (b["reason"], b["frames"], b["outcome"]) == ("idle", "6", "translated"), b
     assert a["clip"] != b["clip"] and a["clip"].startswith("clip-")
     assert b["total_bad_frames"] == "3"
-    assert int(b["total_translated"]) == 3 + (warm["outcome"] == "translated")
+    # counted from the warm-up report: a slow discovery can make the warm-up itself pass max length and
+    # split, so the clips it translated are not known from its outcome alone
+    assert int(b["total_translated"]) == int(warm["total_translated"]) + 3
     assert tr.running()
 
 
