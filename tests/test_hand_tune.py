@@ -67,6 +67,8 @@ def test_hand_net_errors(tmp_path) -> None:
     (tmp_path / "empty").mkdir()
     (tmp_path / "empty" / "val.txt").write_text("")
     cfg = hand_tune.HandTuneConfig(dataset=str(tmp_path / "empty"), out=str(tmp_path / "o.pt"))
+    with pytest.raises(ValueError, match="lr_schedule 'linear': one of constant, cosine"):
+        hand_tune.HandTuneConfig(dataset="d", out="o.pt", lr_schedule="linear")
     with pytest.raises(ValueError, match="split 'val' has no clips"):
         hand_tune.split_maps(hand_tune._pretrained("efficientnet-lite0"), cfg.dataset, "val", cfg, progress=False)
     with pytest.raises(ValueError, match="a -handtuned extractor needs one"):
@@ -116,15 +118,16 @@ def test_hand_tune_then_train_and_translate(tiny_dataset, tmp_path, monkeypatch,
         Translator.load(run)
 
 
+@pytest.mark.parametrize("schedule", hand_tune.LR_SCHEDULES)
 def test_an_interrupted_hand_tune_resumes_to_the_network_an_uninterrupted_run_gives(
-    tiny_dataset, tmp_path, monkeypatch, capsys
+    tiny_dataset, tmp_path, monkeypatch, capsys, schedule
 ) -> None:
     monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
 
     def argv(out: str, *more: str) -> list[str]:  # dropout 0.5 and random frame draws: both generators matter
         return [str(tiny_dataset), "--out", str(tmp_path / out), "--n-frames", "4", "--frames", "3", "--batch-size",
                 "2", "--max-epochs", "4", "--patience", "4", "--lr", "0.001", "--head-lr", "0.01", "--seed", "5",
-                "--quiet", *more]  # fmt: skip
+                "--lr-schedule", schedule, "--quiet", *more]  # fmt: skip
 
     assert hand_tune.main(argv("straight.pt")) == 0
     real, calls = hand_tune.accuracy, []
@@ -152,4 +155,9 @@ def test_an_interrupted_hand_tune_resumes_to_the_network_an_uninterrupted_run_gi
     a, b = (torch.load(tmp_path / f, weights_only=True) for f in ("straight.pt", "cut.pt"))
     assert [dict(h, seconds=0) for h in a["history"]] == [dict(h, seconds=0) for h in b["history"]]
     assert len(b["history"]) == 4 and a["best_epoch"] == b["best_epoch"]
+    lrs = [h["lr"] for h in b["history"]]  # the rate at each epoch's end: a resumed schedule goes on where it was
+    if schedule == "cosine":
+        assert lrs == sorted(lrs, reverse=True) and lrs[0] < 0.001 and lrs[-1] == pytest.approx(0.0, abs=1e-12)
+    else:
+        assert lrs == [0.001] * 4
     assert a["tail"].keys() == b["tail"].keys() and all(torch.equal(a["tail"][k], b["tail"][k]) for k in a["tail"])

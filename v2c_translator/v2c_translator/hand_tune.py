@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import copy
 import json
+import math
 import pickle
 import sys
 import time
@@ -39,6 +40,15 @@ from v2c_common.seeding import seed_everything
 from v2c_translator import checkpoint as ckpt
 
 FORMAT = "v2c-hand-tune/1"
+LR_SCHEDULES = ("constant", "cosine")
+"""The learning-rate schedules of :class:`HandTuneConfig`."""
+
+
+def lr_factor(schedule: str, step: int, total_steps: int) -> float:
+    """The learning rates' multiplier at optimiser step ``step`` (0-based) of ``total_steps``."""
+    if schedule == "constant":
+        return 1.0
+    return 0.5 * (1.0 + math.cos(math.pi * min(step, total_steps) / total_steps))
 
 
 @dataclass(frozen=True)
@@ -56,6 +66,8 @@ class HandTuneConfig:
         frames: frames per clip in a training step.
         batch_size: clips per step.
         lr: Adam learning rate of the tuned blocks; head_lr: of the attention and classifier.
+        lr_schedule: ``"constant"``, or ``"cosine"``: both rates fall along a half cosine, step
+            by step, from their value at the first step to 0 after ``max_epochs`` epochs.
         dropout: on the pooled clip feature before the classifier.
         max_epochs, patience: epoch budget and early stopping on validation object accuracy.
         seed: seeds the classifier's initialisation, the batching and the frame draws.
@@ -73,6 +85,7 @@ class HandTuneConfig:
     batch_size: int = 16
     lr: float = 1e-4
     head_lr: float = 1e-3
+    lr_schedule: str = "constant"
     dropout: float = 0.5
     max_epochs: int = 7
     patience: int = 2
@@ -84,6 +97,8 @@ class HandTuneConfig:
             raise ValueError("frames, batch_size, max_epochs, patience, threads and n_frames must be positive")
         if self.frozen_blocks < 0 or min(self.lr, self.head_lr) <= 0 or not 0 <= self.dropout < 1:
             raise ValueError("frozen_blocks >= 0, lr and head_lr > 0, dropout in [0, 1)")
+        if self.lr_schedule not in LR_SCHEDULES:
+            raise ValueError(f"lr_schedule {self.lr_schedule!r}: one of {', '.join(LR_SCHEDULES)}")
 
 
 def object_label(command: str) -> str:
@@ -239,6 +254,8 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
             {"params": [*probe.att.parameters(), *probe.cls.parameters()], "lr": cfg.head_lr},
         ]
     )
+    steps = cfg.max_epochs * math.ceil(len(y_tr) / cfg.batch_size)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: lr_factor(cfg.lr_schedule, step, steps))
     history: list[dict] = []
     best, best_state, bad = -1.0, None, 0
     key = config_key | {"classes": classes}
@@ -246,6 +263,7 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
         state = ckpt.load(saved, key)
         probe.load_state_dict(state["probe"])
         opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
         rng.bit_generator.state = json.loads(state["numpy_rng"])
         torch.set_rng_state(state["torch_rng"])
         history, best, best_state, bad = (state[k] for k in ("history", "best", "best_state", "bad"))
@@ -272,6 +290,7 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
             opt.zero_grad()
             loss.backward()
             opt.step()
+            sched.step()
             total += loss.item() * len(rows)
         acc = accuracy(probe, va_maps, va_masks, y_va)
         history.append(
@@ -279,6 +298,7 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
                 "epoch": epoch + 1,
                 "train_loss": total / len(y_tr),
                 "val_object_acc": acc,
+                "lr": opt.param_groups[0]["lr"],
                 "seconds": time.perf_counter() - t0,
             }
         )
@@ -288,7 +308,7 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
         else:
             bad += 1
         ckpt.save(
-            saved, key, probe=probe.state_dict(), optimizer=opt.state_dict(), torch_rng=torch.get_rng_state(),
+            saved, key, probe=probe.state_dict(), optimizer=opt.state_dict(), scheduler=sched.state_dict(), torch_rng=torch.get_rng_state(),
             numpy_rng=json.dumps(rng.bit_generator.state), history=history, best=best, best_state=best_state, bad=bad,
         )  # fmt: skip
         if bad >= cfg.patience:
