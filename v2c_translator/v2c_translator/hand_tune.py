@@ -308,8 +308,9 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
         else:
             bad += 1
         ckpt.save(
-            saved, key, probe=probe.state_dict(), optimizer=opt.state_dict(), scheduler=sched.state_dict(), torch_rng=torch.get_rng_state(),
-            numpy_rng=json.dumps(rng.bit_generator.state), history=history, best=best, best_state=best_state, bad=bad,
+            saved, key, probe=probe.state_dict(), optimizer=opt.state_dict(), scheduler=sched.state_dict(),
+            torch_rng=torch.get_rng_state(), numpy_rng=json.dumps(rng.bit_generator.state), history=history,
+            best=best, best_state=best_state, bad=bad,
         )  # fmt: skip
         if bad >= cfg.patience:
             break
