@@ -282,6 +282,35 @@ def test_uncentred_cells_keep_what_stays_in_them() -> None:
         ModelConfig(vocab_size=len(VOCAB), feature_dim=24, cells=3, uncentred=4)
 
 
+def test_hand_dropout_hides_the_hand_cell_in_training_only() -> None:
+    """``hand_dropout=1``: in training the hand cell's values do not reach the output, the grid
+    cells' do; when decoding (eval mode) the hand cell counts again. ``0.5`` drops some clips'
+    hand cells and not others; out-of-range rates, or a rate without a hand cell, are refused."""
+    data = synthetic_set(8, seed=9)
+    f, m = torch.from_numpy(data.features).float(), torch.from_numpy(data.masks)  # 8 channels x 3 cells
+    x, _ = encode_targets(VOCAB, data.commands[:8], max_words=10)
+    last = (torch.arange(24) % 3 == 2).float()
+    noise = torch.randn(8, 12, 24)
+    base = dict(vocab_size=len(VOCAB), arch="cellattention", feature_dim=24, hidden=16, embed=8, n_frames=12)
+    torch.manual_seed(0)
+    model = Captioner(ModelConfig(**base, cells=3, proj=4, uncentred=1, hand_dropout=1.0)).train()
+    with torch.no_grad():
+        out = model(f, m, x)
+        assert torch.allclose(out, model(f + noise * last, m, x), atol=1e-6)
+        assert not torch.allclose(out, model(f + noise * (1 - last), m, x), atol=1e-3)
+        model.eval()
+        assert not torch.allclose(model(f, m, x), model(f + noise * last, m, x), atol=1e-3)
+        half = Captioner(ModelConfig(**base, cells=3, proj=4, uncentred=1, hand_dropout=0.5)).train()
+        torch.manual_seed(1)
+        a = half(f, m, x)
+        torch.manual_seed(1)  # the same clips dropped: only the kept clips' outputs move
+        moved = (a - half(f + noise * last, m, x)).abs().flatten(1).amax(1) > 1e-4
+        assert 0 < int(moved.sum()) < 8
+    for bad in (dict(cells=3, uncentred=1, hand_dropout=1.5), dict(cells=3, uncentred=0, hand_dropout=0.3)):
+        with pytest.raises(ValueError, match="hand_dropout"):
+            ModelConfig(**base, **bad)
+
+
 @pytest.mark.parametrize("arch", ["attention", "cellattention"])
 def test_cell_projection_model_saves_loads_and_checks_its_extractor(tmp_path, arch: str) -> None:
     """A grid-feature model with the shared per-cell projection: save/load gives identical

@@ -72,6 +72,9 @@ class ModelConfig:
             (what one channel means does not depend on where it is seen: fewer parameters to learn).
         uncentred: the last this many cells are left out of ``center`` (the hand window of the
             ``-hand`` extractors: what it shows all clip long is the object, not the scene).
+        hand_dropout: in training, the probability that a clip's ``uncentred`` cells (the hand
+            window) are zeroed in all its frames, so the decoder also learns to name objects
+            from the grid cells (0: off; 1: never shown the hand window). Never applied when decoding.
     """
 
     vocab_size: int
@@ -88,6 +91,7 @@ class ModelConfig:
     cells: int = 1
     proj: int = 0
     uncentred: int = 0
+    hand_dropout: float = 0.0
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
@@ -100,6 +104,8 @@ class ModelConfig:
             raise ValueError(f"feature_dim {self.feature_dim} must split into cells={self.cells}; proj >= 0")
         if not 0 <= self.uncentred <= self.cells:
             raise ValueError(f"uncentred must be in 0..cells={self.cells}, got {self.uncentred}")
+        if not 0 <= self.hand_dropout <= 1 or (self.hand_dropout and not self.uncentred):
+            raise ValueError(f"hand_dropout must be in [0, 1] and needs uncentred cells, got {self.hand_dropout}")
 
     @property
     def encoder_input(self) -> int:
@@ -162,6 +168,10 @@ class Captioner(nn.Module):
             feats = (feats - mean) * maskf[..., None]
         feats = self.dropout(feats)
         b, n, _ = feats.shape
+        if self.training and self.cfg.hand_dropout:  # channel-major: value i belongs to cell i % cells
+            cell = torch.arange(feats.shape[-1], device=feats.device) % self.cfg.cells
+            dropped = torch.rand(b, 1, 1, device=feats.device) < self.cfg.hand_dropout  # per clip
+            feats = feats.masked_fill(dropped & (cell >= self.cfg.cells - self.cfg.uncentred), 0.0)
         cells = feats.view(b, n, -1, self.cfg.cells).transpose(2, 3)  # (B, n, cells, channels)
         if self.cfg.proj:
             cells = F.relu(self.cell_proj(cells))  # (B, n, cells, proj)

@@ -46,7 +46,7 @@ class TrainConfig:
         test_splits: splits scored once after model selection: ``split`` (of ``dataset``) or
             ``ROOT:split`` (another dataset, e.g. the SIM-V2C ``hard`` corpus; reported as ``<name>:split``).
         n_frames: frames per clip.
-        hidden, embed, dropout, center, proj: see :class:`~v2c_translator.models.ModelConfig`
+        hidden, embed, dropout, hand_dropout, center, proj: see :class:`~v2c_translator.models.ModelConfig`
             (its ``cells`` come from the extractor: grid cells, plus the hand window, never centred).
         lr: Adam learning rate. batch_size: clips per step.
         max_epochs, patience: epoch budget and early-stopping patience (epochs).
@@ -70,6 +70,7 @@ class TrainConfig:
     hidden: int = 512
     embed: int = 512
     dropout: float = 0.0
+    hand_dropout: float = 0.0
     center: bool = False
     proj: int = 0
     lr: float = 1e-4
@@ -300,6 +301,7 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
         vocab_size=len(vocab), arch=cfg.arch, rnn=cfg.rnn, feature_dim=EXTRACTORS[cfg.extractor].dim, hidden=cfg.hidden,
         embed=cfg.embed, n_frames=cfg.n_frames, max_words=cfg.max_words, dropout=cfg.dropout, center=cfg.center,
         cells=EXTRACTORS[cfg.extractor].cells, proj=cfg.proj, uncentred=1 if EXTRACTORS[cfg.extractor].hand else 0,
+        hand_dropout=cfg.hand_dropout,
     )  # fmt: skip
     model, history, best = fit(
         model_cfg, vocab, splits[cfg.train_split], splits[cfg.val_split], lr=cfg.lr, batch_size=cfg.batch_size,
