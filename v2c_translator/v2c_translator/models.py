@@ -146,6 +146,12 @@ class Captioner(nn.Module):
         self.register_buffer("state0", torch.empty(n_state, h).uniform_(-cfg.init_range, cfg.init_range))
 
     # -- encoder ------------------------------------------------------------------------------
+    def _uncentred_values(self, feats: Tensor) -> Tensor:
+        """``(D,)`` bool: True for the values of the last ``uncentred`` cells (the hand window) of
+        ``(..., D)`` features, which are channel-major: value ``i`` belongs to cell ``i % cells``."""
+        cell = torch.arange(feats.shape[-1], device=feats.device) % self.cfg.cells
+        return cell >= self.cfg.cells - self.cfg.uncentred
+
     def encode(self, feats: Tensor, mask: Tensor, steps: int | None = None) -> Memory:
         """``(B, n, D)`` features and ``(B, n)`` mask → the decoder's memory.
 
@@ -162,16 +168,14 @@ class Captioner(nn.Module):
         maskf = mask.to(feats.dtype)
         if self.cfg.center:
             mean = (feats * maskf[..., None]).sum(1, keepdim=True) / maskf.sum(1)[:, None, None]
-            if self.cfg.uncentred:  # channel-major: value i belongs to cell i % cells
-                cell = torch.arange(feats.shape[-1], device=feats.device) % self.cfg.cells
-                mean = mean * (cell < self.cfg.cells - self.cfg.uncentred)
+            if self.cfg.uncentred:
+                mean = mean * ~self._uncentred_values(feats)
             feats = (feats - mean) * maskf[..., None]
         feats = self.dropout(feats)
         b, n, _ = feats.shape
-        if self.training and self.cfg.hand_dropout:  # channel-major: value i belongs to cell i % cells
-            cell = torch.arange(feats.shape[-1], device=feats.device) % self.cfg.cells
+        if self.training and self.cfg.hand_dropout:
             dropped = torch.rand(b, 1, 1, device=feats.device) < self.cfg.hand_dropout  # per clip
-            feats = feats.masked_fill(dropped & (cell >= self.cfg.cells - self.cfg.uncentred), 0.0)
+            feats = feats.masked_fill(dropped & self._uncentred_values(feats), 0.0)
         cells = feats.view(b, n, -1, self.cfg.cells).transpose(2, 3)  # (B, n, cells, channels)
         if self.cfg.proj:
             cells = F.relu(self.cell_proj(cells))  # (B, n, cells, proj)
