@@ -11,7 +11,7 @@ from v2c_translator.features import FEATURE_DIM, FeatureSet
 from v2c_translator.hand_crop import hand_boxes
 from v2c_translator.inference import ModelLoadError, Translator, load_captioner, save_model
 from v2c_translator.models import ARCHS, RNNS, Captioner, ModelConfig, beam_decode, greedy_decode, sequence_loss
-from v2c_translator.train import encode_targets, fit
+from v2c_translator.train import encode_targets, evaluate_loss_and_exact, fit
 
 COMMANDS = [
     "righthand take milk box", "lefthand open cabinet", "righthand pour milk to cup", "bothhand transfer egg to pan",
@@ -309,6 +309,50 @@ def test_hand_dropout_hides_the_hand_cell_in_training_only() -> None:
     for bad in (dict(cells=3, uncentred=1, hand_dropout=1.5), dict(cells=3, uncentred=0, hand_dropout=0.3)):
         with pytest.raises(ValueError, match="hand_dropout"):
             ModelConfig(**base, **bad)
+
+
+def test_a_duration_model_tells_apart_clips_that_differ_only_in_how_long_they_last(tmp_path) -> None:
+    """``duration``: pairs of clips with the same sampled features, one of 50 frames commanded
+    ``hold``, one of 20 commanded ``reach``: a model that reads the clips' frame counts learns
+    both, one that does not can get at most one of each pair right. Decoding it without the
+    counts is a clear error."""
+    cmds = ["righthand hold cup", "righthand reach cup"] * 8
+    rng = np.random.default_rng(0)
+    feats = np.repeat(rng.normal(size=(8, 12, 24)), 2, axis=0).astype(np.float16)  # clips 2k and 2k+1 alike
+    data = FeatureSet([f"c{i}" for i in range(16)], cmds, feats, np.ones((16, 12), bool), np.array([50, 20] * 8))
+    vocab = Vocabulary.build(cmds)
+    exact = {}
+    for duration in (False, True):
+        cfg = ModelConfig(
+            vocab_size=len(vocab), arch="cellattention", feature_dim=24, hidden=32, embed=16, n_frames=12, max_words=6,
+            cells=3, proj=6, duration=duration,
+        )  # fmt: skip
+        model, _, _ = fit(cfg, vocab, data, data, lr=3e-3, batch_size=8, max_epochs=30, patience=30, progress=False)
+        exact[duration] = evaluate_loss_and_exact(model, vocab, data)[1]
+    assert exact[True] == 1.0 and exact[False] <= 0.5
+    f, m = torch.from_numpy(feats[:2]).float(), torch.ones(2, 12, dtype=torch.bool)
+    with pytest.raises(ValueError, match="frame count"):
+        greedy_decode(model, f, m)
+    with pytest.raises(ValueError, match="lengths"):
+        greedy_decode(model, f, m, lengths=torch.tensor([0, 5]))
+
+
+def test_the_translator_gives_a_duration_model_each_clips_frame_count(tmp_path) -> None:
+    """All of a clip's frames' features (the node's stream), its sampled frames' features with
+    ``length``, and its raw frames give the same command and confidence; another length changes
+    what the model reads; a length shorter than the frames given is refused."""
+    tr = Translator.create_untrained(tmp_path / "d", arch="cellattention", extractor="efficientnet-lite0-grid3",
+                                     hidden=32, duration=True)  # fmt: skip
+    rng = np.random.default_rng(5)
+    frames = rng.integers(0, 255, (45, 48, 64, 3), dtype=np.uint8)
+    every = tr.extract(frames)
+    picked = np.round(np.linspace(0, 44, 30)).astype(int)
+    whole = tr.translate_features(every)
+    assert tr.translate_features(every[picked], length=45) == whole
+    assert tr.translate_frames(frames) == whole
+    assert tr.translate_features(every[picked]).confidence != whole.confidence  # read as a 30-frame clip
+    with pytest.raises(ValueError, match="length 20"):
+        tr.translate_features(every, length=20)
 
 
 @pytest.mark.parametrize("arch", ["attention", "cellattention"])

@@ -184,7 +184,8 @@ def _extract(frames: np.ndarray) -> np.ndarray:
     return frames.reshape(len(frames), -1).mean(axis=1, keepdims=True).astype(np.float32)
 
 
-def _translate(feats: np.ndarray) -> _Tr:
+def _translate(feats: np.ndarray, frames: int) -> _Tr:
+    assert frames >= len(feats)
     return _Tr(f"n{len(feats)} sum{int(feats.sum())}", 0.5)
 
 
@@ -285,9 +286,13 @@ def test_pipeline_drops_when_queue_full_and_counts_per_clip() -> None:
         gate.wait(10)
         return _extract(frames)
 
-    pipe = FeaturePipeline(
-        slow_extract, _translate, ClipConfig(queue_frames=5, feature_batch=1, min_clip_frames=1), got
-    )
+    counts: list[int] = []
+
+    def translate(feats: np.ndarray, frames: int) -> _Tr:
+        counts.append(frames)
+        return _translate(feats, frames)
+
+    pipe = FeaturePipeline(slow_extract, translate, ClipConfig(queue_frames=5, feature_batch=1, min_clip_frames=1), got)
     try:
         accepted = [pipe.put_frame(_frame(1)) for _ in range(20)]
         # the worker holds at most one frame while blocked; the queue holds 5 more at most
@@ -296,6 +301,7 @@ def test_pipeline_drops_when_queue_full_and_counts_per_clip() -> None:
         gate.set()
         (r,) = got.wait(1)
         assert r.frames == sum(accepted) and r.dropped == 20 - sum(accepted) and r.outcome == OK_RESULT
+        assert counts == [20]  # the clip lasted 20 frames, the dropped ones included
         pipe.put_frame(_frame(2))
         pipe.put_end(ClipEnd("next", CLIP_END, 0.0, 1))
         assert got.wait(2)[1].dropped == 0  # drops are counted for the clip they happened in
@@ -312,10 +318,10 @@ def test_pipeline_survives_model_failures() -> None:
             raise RuntimeError("boom")
         return _extract(frames)
 
-    def translate(feats: np.ndarray) -> _Tr:
+    def translate(feats: np.ndarray, frames: int) -> _Tr:
         if len(feats) == 7:
             raise ValueError("bad clip")
-        return _translate(feats)
+        return _translate(feats, frames)
 
     pipe = FeaturePipeline(extract, translate, ClipConfig(min_clip_frames=1, feature_batch=2), got)
     try:

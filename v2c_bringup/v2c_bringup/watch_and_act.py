@@ -483,10 +483,13 @@ def main(argv: list[str] | None = None) -> int:
             ep = Episode(kind, seed, seed, truth)
             clips = [read_clip_frames(demo.video, c.start, c.end) for c in demo.clips]
             feats = [translator.clip_features(f) for f in clips]
-            ep.decoded = [translator.translate_features(f).text for f in feats]
+            counts = [len(f) for f in clips]  # the sampled frames' features, and how long each clip is
+            ep.decoded = [translator.translate_features(f, length=n).text for f, n in zip(feats, counts, strict=True)]
 
-            def translate(i: int, seen: frozenset[str], feats: list[np.ndarray] = feats) -> str:
-                return translator.translate_features(feats[i], seen=seen, grounding=grounding).text
+            def translate(
+                i: int, seen: frozenset[str], feats: list[np.ndarray] = feats, counts: list[int] = counts
+            ) -> str:
+                return translator.translate_features(feats[i], seen=seen, grounding=grounding, length=counts[i]).text
 
             if args.translate_only:  # grounded in the robot's first view, for every step
                 seen0 = first_view(truth, seed) if grounding.enabled else frozenset()

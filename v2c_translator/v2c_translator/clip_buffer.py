@@ -326,7 +326,8 @@ class FeaturePipeline:
 
     Args:
         extract: frames (T, H, W, 3) uint8 RGB → features (T, D) float32.
-        translate: features (T, D) of a whole clip → an object with ``text`` and ``confidence``.
+        translate: features (T, D) of a whole clip and its frame count (T and the frames dropped
+            from it, as the segmenter counted them) → an object with ``text`` and ``confidence``.
         config: batch size, queue bound and minimum clip length.
         on_result: receives each :class:`ClipResult`.
         clock: monotonic time in seconds.
@@ -337,7 +338,7 @@ class FeaturePipeline:
     def __init__(
         self,
         extract: Callable[[np.ndarray], np.ndarray],
-        translate: Callable[[np.ndarray], TranslationLike],
+        translate: Callable[[np.ndarray, int], TranslationLike],
         config: ClipConfig,
         on_result: Callable[[ClipResult], None],
         clock: Callable[[], float] = time.monotonic,
@@ -484,7 +485,7 @@ class FeaturePipeline:
             outcome = TOO_SHORT
         else:
             try:
-                tr = self._translate(np.concatenate(clip.features, axis=0))
+                tr = self._translate(np.concatenate(clip.features, axis=0), max(end.frames, clip.frames))
                 text, conf, outcome = str(tr.text), float(tr.confidence), OK_RESULT
                 ungrounded = str(tr.ungrounded)
             except Exception as e:  # reported on the status topic; the node keeps running

@@ -329,7 +329,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             for d, tr in zip(args.model, translators, strict=True):
                 ext = extractors.setdefault((tr.extractor_name, str(tr.hand_net)), tr.extractor)
                 fs = cache_split(Path(root), name, ext, n_frames=tr.n_frames)
-                hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks, beam=args.beam)]
+                hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks, beam=args.beam, lengths=fs.lengths)]
                 m = score(fs.clip_ids, fs.commands, hyps)
                 results.setdefault(split, {})[str(d)] = m
                 predictions.setdefault(split, {})[str(d)] = dict(zip(fs.clip_ids, hyps, strict=True))

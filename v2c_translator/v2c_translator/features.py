@@ -517,12 +517,15 @@ class FeatureSet:
             a training split of 4,410 clips of 30 × 12,800 values takes 3.4 GB); models take them
             as float32.
         masks: ``(N, n)`` bool, True for real frames.
+        lengths: ``(N,)`` int64, each clip's frame count before sampling (its annotated range);
+            ``None``: not known (the masks still count the sampled frames).
     """
 
     clip_ids: list[str]
     commands: list[str]
     features: np.ndarray
     masks: np.ndarray
+    lengths: np.ndarray | None = None
 
 
 def cache_split(
@@ -604,7 +607,8 @@ def cache_splits(
             tmp.replace(path)
             feats[k][i] = f  # float16, as on a later cache hit
     ids, commands = [a.clip_id for a in dataset.annotations], [a.command for a in dataset.annotations]
-    return [FeatureSet(ids, commands, f, masks) for f in feats]
+    lengths = np.array([a.end - a.start + 1 for a in dataset.annotations], dtype=np.int64)
+    return [FeatureSet(ids, commands, f, masks, lengths) for f in feats]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

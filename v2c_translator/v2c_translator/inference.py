@@ -303,6 +303,7 @@ class Translator:
         arch: str = "paper",
         hidden: int = 512,
         seed: int = 0,
+        duration: bool = False,
     ) -> Translator:
         """Write a real but untrained model folder (random weights from ``seed``) and load it.
 
@@ -320,6 +321,7 @@ class Translator:
             embed=hidden,
             cells=EXTRACTORS[extractor].cells,
             uncentred=1 if EXTRACTORS[extractor].hand else 0,
+            duration=duration,
         )
         save_model(model_dir, Captioner(cfg), vocab, extractor, metrics={}, extra={"trained": False, "seed": seed})
         return cls.load(model_dir)
@@ -360,16 +362,24 @@ class Translator:
         words = self.vocab.decode(ids).split()
         return Translation(text=" ".join(words), confidence=float(math.exp(logprob)), tokens=words)
 
-    def translate_clips(self, features: np.ndarray, masks: np.ndarray, beam: int = 1) -> list[Translation]:
-        """Translate already sampled and padded clips: ``(N, n, D)`` features, ``(N, n)`` bool masks."""
+    def translate_clips(
+        self, features: np.ndarray, masks: np.ndarray, beam: int = 1, lengths: np.ndarray | None = None
+    ) -> list[Translation]:
+        """Translate already sampled and padded clips: ``(N, n, D)`` features, ``(N, n)`` bool
+        masks, ``(N,)`` frame counts before sampling (needed by a model that reads durations)."""
         if beam < 1:
             raise ValueError(f"beam width must be >= 1, got {beam}")
         f = torch.as_tensor(features, dtype=torch.float32, device=self.device)
         m = torch.as_tensor(masks, dtype=torch.bool, device=self.device)
+        n = None if lengths is None else torch.as_tensor(lengths, dtype=torch.int64, device=self.device)
         if beam == 1:
-            tokens, logprob = greedy_decode(self.model, f, m)
+            tokens, logprob = greedy_decode(self.model, f, m, lengths=n)
             return [self._translation(t.tolist(), float(lp)) for t, lp in zip(tokens, logprob, strict=True)]
-        return [self._translation(*beam_decode(self.model, f[i : i + 1], m[i : i + 1], beam)) for i in range(len(f))]
+        one = [None if n is None else n[i : i + 1] for i in range(len(f))]
+        return [
+            self._translation(*beam_decode(self.model, f[i : i + 1], m[i : i + 1], beam, lengths=one[i]))
+            for i in range(len(f))
+        ]
 
     def translate_features(
         self,
@@ -377,19 +387,23 @@ class Translator:
         beam: int = 1,
         seen: Collection[str] | None = None,
         grounding: GroundingConfig = DEFAULT_GROUNDING,
+        length: int | None = None,
     ) -> Translation:
         """All of one clip's per-frame features ``(T, D)`` → its command.
 
         Samples ``n_frames`` frames uniformly (as in training) and pads short clips with the
         ImageNet mean frame's feature. ``beam`` 1 is greedy decoding. ``seen``: the catalog names
         of the objects the robot sees; a command naming none of them is grounded in them
-        (:meth:`ground`). ``None``: not grounded.
+        (:meth:`ground`). ``None``: not grounded. ``length``: the clip's frame count, where
+        ``features`` are those of its sampled frames only (:meth:`clip_features`); default ``T``.
 
         Raises:
-            ValueError: wrong shape, no frames, non-finite values, or ``beam < 1``.
+            ValueError: wrong shape, no frames, non-finite values, ``beam < 1`` or ``length < T``.
         """
+        if length is not None and length < len(features):
+            raise ValueError(f"length {length}: a clip of at least the {len(features)} frames given")
         f, m = self._prepare(features)
-        return self.translate_sampled(f, m, beam, seen, grounding)
+        return self.translate_sampled(f, m, beam, seen, grounding, len(features) if length is None else length)
 
     def translate_sampled(
         self,
@@ -398,13 +412,16 @@ class Translator:
         beam: int = 1,
         seen: Collection[str] | None = None,
         grounding: GroundingConfig = DEFAULT_GROUNDING,
+        length: int | None = None,
     ) -> Translation:
         """One already sampled and padded clip (``(n, D)`` features, ``(n,)`` mask) → its command,
-        grounded in ``seen`` as :meth:`translate_features`."""
-        first = self.translate_clips(features[None], mask[None], beam)[0]
+        grounded in ``seen`` as :meth:`translate_features`. ``length``: the clip's frame count
+        before sampling (a model that reads durations needs it)."""
+        lengths = None if length is None else np.array([length])
+        first = self.translate_clips(features[None], mask[None], beam, lengths)[0]
         if seen is None or not grounding.enabled:
             return first
-        return self.ground(features, mask, first, seen, grounding)
+        return self.ground(features, mask, first, seen, grounding, length)
 
     def ground(
         self,
@@ -413,8 +430,10 @@ class Translator:
         first: Translation,
         seen: Collection[str],
         grounding: GroundingConfig,
+        length: int | None = None,
     ) -> Translation:
-        """For one sampled and padded clip (``(n, D)`` features, ``(n,)`` mask) decoded as ``first``:
+        """For one sampled and padded clip (``(n, D)`` features, ``(n,)`` mask, ``length`` frames
+        before sampling) decoded as ``first``:
         ``first`` if it names only ``seen`` objects (or nothing), else the most probable command
         that keeps its words up to the first phrase naming nothing seen
         (:func:`~v2c_translator.grounding.unseen`) and names seen objects (a beam search
@@ -437,7 +456,8 @@ class Translator:
 
         f = torch.as_tensor(features[None], dtype=torch.float32, device=self.device)
         m = torch.as_tensor(mask[None], dtype=torch.bool, device=self.device)
-        ids, logprob = beam_decode(self.model, f, m, grounding.beam, allowed=allowed)
+        n = None if length is None else torch.tensor([length], device=self.device)
+        ids, logprob = beam_decode(self.model, f, m, grounding.beam, allowed=allowed, lengths=n)
         if not ids or logprob < math.log(grounding.min_ratio) + math.log(max(first.confidence, 1e-300)):
             return first
         return replace(self._translation(ids, logprob), ungrounded=first.text)
@@ -462,4 +482,4 @@ class Translator:
     ) -> Translation:
         """All of one clip's ``(T, H, W, 3)`` uint8 RGB frames → its command (:meth:`clip_features`;
         ``seen``, ``grounding``: as :meth:`translate_features`)."""
-        return self.translate_features(self.clip_features(frames), beam, seen, grounding)
+        return self.translate_features(self.clip_features(frames), beam, seen, grounding, len(frames))

@@ -75,6 +75,10 @@ class ModelConfig:
         hand_dropout: in training, the probability that a clip's ``uncentred`` cells (the hand
             window) are zeroed in all its frames, so the decoder also learns to name objects
             from the grid cells (0: off; 1: never shown the hand window). Never applied when decoding.
+        duration: the encoder also reads, with every frame, ``log(T / n_frames)``, ``T`` the
+            clip's frame count before sampling (``lengths`` of :meth:`Captioner.encode`): uniform
+            sampling to ``n_frames`` hides how long a clip longer than that lasted, and a long still
+            ``hold`` then looks like a short ``reach``.
     """
 
     vocab_size: int
@@ -92,6 +96,7 @@ class ModelConfig:
     proj: int = 0
     uncentred: int = 0
     hand_dropout: float = 0.0
+    duration: bool = False
 
     def __post_init__(self) -> None:
         if self.arch not in ARCHS:
@@ -110,7 +115,7 @@ class ModelConfig:
     @property
     def encoder_input(self) -> int:
         """Values per frame the encoder (or the mean-pool decoder) reads."""
-        return self.cells * self.proj if self.proj else self.feature_dim
+        return (self.cells * self.proj if self.proj else self.feature_dim) + int(self.duration)
 
 
 class Captioner(nn.Module):
@@ -152,8 +157,11 @@ class Captioner(nn.Module):
         cell = torch.arange(feats.shape[-1], device=feats.device) % self.cfg.cells
         return cell >= self.cfg.cells - self.cfg.uncentred
 
-    def encode(self, feats: Tensor, mask: Tensor, steps: int | None = None) -> Memory:
+    def encode(self, feats: Tensor, mask: Tensor, steps: int | None = None, lengths: Tensor | None = None) -> Memory:
         """``(B, n, D)`` features and ``(B, n)`` mask → the decoder's memory.
+
+        ``lengths``: ``(B,)`` each clip's frame count before sampling (>= 1); needed, and only
+        read, with ``cfg.duration``.
 
         ``steps``: decoder steps that will be run. The ``paper`` decoder reads encoder state
         ``h_t`` at step ``t`` only, so just the first ``steps`` states are computed (the encoder is
@@ -180,6 +188,8 @@ class Captioner(nn.Module):
         if self.cfg.proj:
             cells = F.relu(self.cell_proj(cells))  # (B, n, cells, proj)
             feats = cells.flatten(2)
+        if self.cfg.duration:
+            feats = torch.cat([feats, self._log_duration(lengths, b, feats).expand(b, n, 1) * maskf[..., None]], dim=-1)
         if self.cfg.arch == "meanpool":
             return {"pooled": (feats * maskf[..., None]).sum(1) / maskf.sum(1, keepdim=True)}
         if self.cfg.arch == "paper":
@@ -199,6 +209,14 @@ class Captioner(nn.Module):
             slot_mask = mask[:, :, None].expand(-1, -1, self.cfg.cells).flatten(1)  # (B, n * cells)
             memory |= {"enc": slots, "keys": self.att_key(slots), "mask": slot_mask}
         return memory
+
+    def _log_duration(self, lengths: Tensor | None, b: int, like: Tensor) -> Tensor:
+        """``(B, 1, 1)`` ``log(T / n_frames)`` of ``(B,)`` frame counts ``lengths``."""
+        if lengths is None:
+            raise ValueError("this model reads each clip's frame count before sampling (duration): pass lengths")
+        if lengths.shape != (b,) or bool((lengths < 1).any()):
+            raise ValueError(f"lengths must be (B,) = ({b},) frame counts >= 1, got {tuple(lengths.shape)}")
+        return torch.log(lengths.to(like.dtype) / self.cfg.n_frames).view(b, 1, 1)
 
     def init_state(self, memory: Memory) -> State:
         """The decoder's first state ``(B, hidden)`` per component."""
@@ -232,9 +250,10 @@ class Captioner(nn.Module):
             top = torch.cat([top, context], dim=-1)
         return self.out(top), new
 
-    def forward(self, feats: Tensor, mask: Tensor, tokens_in: Tensor) -> Tensor:
-        """Teacher forcing: ``tokens_in`` ``(B, L)`` (BOS then words) → logits ``(B, L, V)``."""
-        memory = self.encode(feats, mask, steps=tokens_in.shape[1])
+    def forward(self, feats: Tensor, mask: Tensor, tokens_in: Tensor, lengths: Tensor | None = None) -> Tensor:
+        """Teacher forcing: ``tokens_in`` ``(B, L)`` (BOS then words) → logits ``(B, L, V)``
+        (``lengths``: as :meth:`encode`)."""
+        memory = self.encode(feats, mask, steps=tokens_in.shape[1], lengths=lengths)
         state = self.init_state(memory)
         logits = []
         for t in range(tokens_in.shape[1]):
@@ -264,9 +283,11 @@ class Ensemble(nn.Module):
         self.members = nn.ModuleList(members)
         self.cfg = first
 
-    def encode(self, feats: Tensor, mask: Tensor, steps: int | None = None) -> Memory:
+    def encode(self, feats: Tensor, mask: Tensor, steps: int | None = None, lengths: Tensor | None = None) -> Memory:
         """Every member's memory, its keys prefixed by the member's index (``"0.enc"``)."""
-        return {f"{i}.{k}": v for i, m in enumerate(self.members) for k, v in m.encode(feats, mask, steps).items()}
+        return {
+            f"{i}.{k}": v for i, m in enumerate(self.members) for k, v in m.encode(feats, mask, steps, lengths).items()
+        }
 
     def _split(self, memory: Memory, i: int) -> Memory:
         prefix = f"{i}."
@@ -296,15 +317,17 @@ def sequence_loss(logits: Tensor, targets: Tensor, target_mask: Tensor) -> Tenso
 
 
 @torch.inference_mode()
-def greedy_decode(model: Captioner, feats: Tensor, mask: Tensor, max_words: int | None = None) -> tuple[Tensor, Tensor]:
-    """Greedy decoding of a batch.
+def greedy_decode(
+    model: Captioner, feats: Tensor, mask: Tensor, max_words: int | None = None, lengths: Tensor | None = None
+) -> tuple[Tensor, Tensor]:
+    """Greedy decoding of a batch (``lengths``: as :meth:`Captioner.encode`).
 
     Returns:
         ``(tokens, logprob)``: ``(B, L)`` int64 ids ending with EOC (PAD after it; no EOC if
         ``max_words`` was reached) and ``(B,)`` the sequences' summed log-probabilities (nats).
     """
     max_words = max_words or model.cfg.max_words
-    memory = model.encode(feats, mask)
+    memory = model.encode(feats, mask, lengths=lengths)
     state = model.init_state(memory)
     b = feats.shape[0]
     prev = torch.full((b,), BOS_ID, dtype=torch.long, device=feats.device)
@@ -333,8 +356,10 @@ def beam_decode(
     width: int,
     max_words: int | None = None,
     allowed: Callable[[list[int]], Sequence[int]] | None = None,
+    lengths: Tensor | None = None,
 ) -> tuple[list[int], float]:
-    """Beam search for one clip (``feats`` ``(1, n, D)``, ``mask`` ``(1, n)``).
+    """Beam search for one clip (``feats`` ``(1, n, D)``, ``mask`` ``(1, n)``, ``lengths`` ``(1,)``
+    as :meth:`Captioner.encode`).
 
     Among each step's ``k`` best extensions (``k`` = live beams), those ending in EOC are set
     aside as finished and the beam narrows by as many; the search ends when no beam is live or
@@ -353,7 +378,7 @@ def beam_decode(
     if feats.shape[0] != 1:
         raise ValueError(f"beam_decode takes one clip, got a batch of {feats.shape[0]}")
     max_words = max_words or model.cfg.max_words
-    memory1 = memory = model.encode(feats, mask)  # every beam row shares the clip's memory
+    memory1 = memory = model.encode(feats, mask, lengths=lengths)  # every beam row shares the clip's memory
     state = model.init_state(memory)
     seqs: list[list[int]] = [[]]
     scores = torch.zeros(1, device=feats.device)

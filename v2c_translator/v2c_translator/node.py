@@ -257,7 +257,9 @@ class TranslatorNode(Node):
         stream = self.translator.stream()  # follows the hand from frame to frame within a clip
         self.pipeline = FeaturePipeline(
             stream,
-            lambda feats: self.translator.translate_features(feats, beam=beam, seen=self.seen, grounding=grounding),
+            lambda feats, frames: self.translator.translate_features(
+                feats, beam=beam, seen=self.seen, grounding=grounding, length=frames
+            ),
             self.config.clip,
             self._on_result,
             on_clip_end=stream.reset,

@@ -46,7 +46,7 @@ class TrainConfig:
         test_splits: splits scored once after model selection: ``split`` (of ``dataset``) or
             ``ROOT:split`` (another dataset, e.g. the SIM-V2C ``hard`` corpus; reported as ``<name>:split``).
         n_frames: frames per clip.
-        hidden, embed, dropout, hand_dropout, center, proj: see :class:`~v2c_translator.models.ModelConfig`
+        hidden, embed, dropout, hand_dropout, center, proj, duration: see :class:`~v2c_translator.models.ModelConfig`
             (its ``cells`` come from the extractor: grid cells, plus the hand window, never centred).
         lr: Adam learning rate. batch_size: clips per step.
         max_epochs, patience: epoch budget and early-stopping patience (epochs).
@@ -73,6 +73,7 @@ class TrainConfig:
     hand_dropout: float = 0.0
     center: bool = False
     proj: int = 0
+    duration: bool = False
     lr: float = 1e-4
     batch_size: int = 16
     max_epochs: int = 100
@@ -131,12 +132,13 @@ def evaluate_loss_and_exact(
         for i in range(0, len(data.clip_ids), batch_size):
             f = torch.from_numpy(data.features[i : i + batch_size]).float()
             m = torch.from_numpy(data.masks[i : i + batch_size])
+            n = None if data.lengths is None else torch.from_numpy(data.lengths[i : i + batch_size])
             cmds = data.commands[i : i + batch_size]
             x, y = encode_targets(vocab, cmds, model.cfg.max_words)
             tm = y != PAD_ID
-            loss_sum += float(sequence_loss(model(f, m, x), y, tm)) * int(tm.sum())
+            loss_sum += float(sequence_loss(model(f, m, x, n), y, tm)) * int(tm.sum())
             tokens += int(tm.sum())
-            pred, _ = greedy_decode(model, f, m)
+            pred, _ = greedy_decode(model, f, m, lengths=n)
             exact += sum(vocab.decode(p.tolist()) == c for p, c in zip(pred, cmds, strict=True))
     return loss_sum / tokens, exact / len(data.clip_ids)
 
@@ -173,6 +175,7 @@ def fit(
     opt = torch.optim.Adam(model.parameters(), lr=lr, fused=True)
     gen = torch.Generator().manual_seed(seed)
     feats, masks = torch.from_numpy(train.features), torch.from_numpy(train.masks)
+    lengths = None if train.lengths is None else torch.from_numpy(train.lengths)
     inputs, targets = encode_targets(vocab, train.commands, model_cfg.max_words)
     history: list[Epoch] = []
     best_key, best_state, best_epoch, stale = None, None, 0, 0
@@ -203,7 +206,8 @@ def fit(
             y = targets[idx]
             length = int((y != PAD_ID).sum(1).max())
             y, x = y[:, :length], inputs[idx, :length]
-            loss = sequence_loss(model(feats[idx].float(), masks[idx], x), y, y != PAD_ID)
+            n = None if lengths is None else lengths[idx]
+            loss = sequence_loss(model(feats[idx].float(), masks[idx], x, n), y, y != PAD_ID)
             opt.zero_grad(set_to_none=True)
             loss.backward()
             if grad_clip > 0:
@@ -301,7 +305,7 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
         vocab_size=len(vocab), arch=cfg.arch, rnn=cfg.rnn, feature_dim=EXTRACTORS[cfg.extractor].dim, hidden=cfg.hidden,
         embed=cfg.embed, n_frames=cfg.n_frames, max_words=cfg.max_words, dropout=cfg.dropout, center=cfg.center,
         cells=EXTRACTORS[cfg.extractor].cells, proj=cfg.proj, uncentred=1 if EXTRACTORS[cfg.extractor].hand else 0,
-        hand_dropout=cfg.hand_dropout,
+        hand_dropout=cfg.hand_dropout, duration=cfg.duration,
     )  # fmt: skip
     model, history, best = fit(
         model_cfg, vocab, splits[cfg.train_split], splits[cfg.val_split], lr=cfg.lr, batch_size=cfg.batch_size,
@@ -330,7 +334,7 @@ def score_splits(model_dir: Path, splits: dict[str, FeatureSet], val_split: str,
     metrics: dict = {}
     for name in (val_split, *tests):
         fs = splits[name]
-        hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks)]
+        hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks, lengths=fs.lengths)]
         metrics[name] = score(fs.clip_ids, fs.commands, hyps)
     for s in tests:
         metrics[f"gap_{val_split}_minus_{s}"] = {

@@ -7,7 +7,10 @@ Each argument is one of
 - an IIT-V2C-format annotation file (``<root>/<split>.txt`` with videos under ``<root>/videos``):
   every clip in it; the ground truth is printed beside each prediction, and the exact match at the end.
 
-Only the ``n`` (30) uniformly sampled frames of a clip are decoded into images and go through the CNN.
+Only the ``n`` (30) uniformly sampled frames of a clip go through the CNN. Of a whole video or frames
+folder only those are decoded into images (the hand window of a ``-hand`` model is tracked over them
+alone); a clip of a clip list is read whole, so its hand window is tracked over every frame, as
+``v2c-features`` and the translator node track it.
 ``--objects`` grounds the commands in the objects a robot would see (:mod:`v2c_translator.grounding`):
 a command naming none of them is re-decoded among them; the decoder's own command is then printed
 after the line (and written as ``ungrounded`` to ``--json``).
@@ -56,8 +59,9 @@ def default_model_dir() -> Path:
         return repo
 
 
-def read_sampled_frames(path: Path, n: int) -> np.ndarray:
-    """The ``n`` uniformly sampled frames of a whole video file or frames folder, ``(<=n, H, W, 3)`` uint8 RGB.
+def read_sampled_frames(path: Path, n: int) -> tuple[np.ndarray, int]:
+    """The ``n`` uniformly sampled frames of a whole video file or frames folder, ``(<=n, H, W, 3)``
+    uint8 RGB, and how many frames it has.
 
     Raises:
         ClipError: unreadable video or image, or no frames.
@@ -74,7 +78,7 @@ def read_sampled_frames(path: Path, n: int) -> np.ndarray:
             frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
         if len({f.shape for f in frames}) != 1:
             raise ClipError(f"{path}: frames differ in size")
-        return np.stack(frames)
+        return np.stack(frames), len(files)
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
@@ -100,20 +104,22 @@ def read_sampled_frames(path: Path, n: int) -> np.ndarray:
                 frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
     finally:
         cap.release()
-    return np.stack(frames)
+    return np.stack(frames), count
 
 
-def iter_clips(arg: Path, n: int) -> Iterator[tuple[str, np.ndarray, np.ndarray | None, str | None]]:
-    """``(clip id, frames, mask or None, ground truth or None)`` for one command-line argument."""
+def iter_clips(arg: Path, n: int) -> Iterator[tuple[str, np.ndarray, int, str | None]]:
+    """``(clip id, frames, the clip's frame count, ground truth or None)`` for one command-line
+    argument: a clip list's clips with all their frames, a video's or folder's ``n`` sampled frames."""
     if not arg.exists():
         raise FileNotFoundError(f"{arg}: no such video, frames folder or clip list")
     if arg.is_file() and arg.suffix == ".txt":
         ds = IITV2CDataset(arg.parent, arg.stem, n_frames=n)
-        for i in range(len(ds)):
-            s = ds[i]
-            yield s.clip_id, s.frames, s.mask, s.command
+        for i, a in enumerate(ds.annotations):
+            frames = ds.clip_frames(i)
+            yield a.clip_id, frames, len(frames), a.command
     elif arg.is_dir() or arg.suffix.lower() in VIDEO_SUFFIXES:
-        yield (arg.name if arg.is_dir() else arg.stem), read_sampled_frames(arg, n), None, None
+        frames, count = read_sampled_frames(arg, n)
+        yield (arg.name if arg.is_dir() else arg.stem), frames, count, None
     else:
         raise ValueError(f"{arg}: not a video ({', '.join(VIDEO_SUFFIXES)}), frames folder or .txt clip list")
 
@@ -150,12 +156,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         tr = Translator.load(args.model or default_model_dir())
         for arg in args.inputs:
-            for clip, frames, mask, truth in iter_clips(arg, tr.n_frames):
-                if mask is None:
-                    t = tr.translate_frames(frames, args.beam, seen, grounding)
-                else:
-                    feats = tr.extractor.clip_features(frames, mask)
-                    t = tr.translate_sampled(feats, mask, args.beam, seen, grounding)
+            for clip, frames, count, truth in iter_clips(arg, tr.n_frames):
+                t = tr.translate_features(tr.clip_features(frames), args.beam, seen, grounding, count)
                 line = f"{clip}\t{t.text}\t{t.confidence:.3f}"
                 if truth is not None:
                     scored += 1
