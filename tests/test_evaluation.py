@@ -16,6 +16,7 @@ from v2c_translator.evaluation import (
     command_accuracy,
     confusions_table,
     examples_table,
+    model_label,
     naming_ceiling,
     naming_table,
     results_table,
@@ -134,6 +135,11 @@ def test_tables() -> None:
     assert f"{m['BLEU_4']:.3f}" in row and "40.0%" in row
     ex = examples_table(ids, [REFS[k][0] for k in ids], [HYPS[k] for k in ids], k=3)
     assert len(ex.strip().splitlines()) == 5 and "✓" in ex and "✗" in ex
+    paper, cells = {"arch": "paper", "rnn": "gru"}, {"arch": "cellattention", "rnn": "lstm", "duration": True}
+    assert model_label({"model": paper}) == "Nguyen et al. 2018 GRU"
+    assert (
+        model_label({"model": cells, "members": [{}, {}, {}]}) == "Cell attention (ours) LSTM + duration, ensemble of 3"
+    )
 
 
 def test_slot_confusions() -> None:

@@ -265,10 +265,10 @@ def naming_section(rows: Sequence[tuple[str, dict[str, float]]], ceiling: float 
 
 
 def model_label(config: dict) -> str:
-    """Row name of a model folder's config, e.g. ``Nguyen et al. 2018 LSTM`` (an ensemble:
-    ``... LSTM, ensemble of 3``)."""
+    """Row name of a model folder's config, e.g. ``Nguyen et al. 2018 LSTM`` (a model that reads
+    clip durations: ``... LSTM + duration``; an ensemble: ``... LSTM, ensemble of 3``)."""
     m = config["model"]
-    label = f"{ARCH_NAMES.get(m['arch'], m['arch'])} {m['rnn'].upper()}"
+    label = f"{ARCH_NAMES.get(m['arch'], m['arch'])} {m['rnn'].upper()}" + (" + duration" if m.get("duration") else "")
     return f"{label}, ensemble of {len(config['members'])}" if "members" in config else label
 
 

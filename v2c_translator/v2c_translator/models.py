@@ -22,8 +22,12 @@ Five architectures share one decoder interface (``encode`` â†’ ``init_state`` â†
   slot ``(t, k) = h_t + W (u_tk + pos_k)`` ``(B, n * cells, H)``, masked where frame ``t`` is padding.
   With ``cells = 1`` it is ``attention`` with one extra term per frame.
 
+Any of them may also read each clip's duration (``ModelConfig.duration``): ``log(T / n)`` joins
+every frame's encoder input, ``T`` the clip's frame count before sampling.
+
 Shapes: features ``(B, n, D)`` float32, frame mask ``(B, n)`` bool (real frames first),
-tokens ``(B, L)`` int64 vocabulary ids. Every parameter starts uniform in [-0.1, 0.1] (paper).
+frame counts ``lengths`` ``(B,)`` int64 (read by ``duration`` models only), tokens ``(B, L)``
+int64 vocabulary ids. Every parameter starts uniform in [-0.1, 0.1] (paper).
 """
 
 from __future__ import annotations
