@@ -199,7 +199,7 @@ def test_cache_split_writes_then_reuses_the_cache(tmp_path, monkeypatch, lite0: 
     fs = cache_split(tmp_path / "ds", "train", lite0, n_frames=8, progress=False)
     assert fs.clip_ids == [r.clip_id for r in recs] and fs.commands == [r.command for r in recs]
     assert fs.features.shape == (3, 8, FEATURE_DIM) and fs.masks.sum(1).tolist() == [5, 5, 5]
-    assert fs.lengths.tolist() == [r.end - r.start + 1 for r in recs] == [5, 5, 5]  # frames before sampling
+    assert fs.lengths.tolist() == [r.num_frames for r in recs] == [5, 5, 5]  # frames before sampling
     assert fs.features.dtype == np.float16  # the cache's values, at half the memory of float32
     folder = cache_dir("efficientnet-lite0", tmp_path / "ds", "train", 8)
     assert folder.is_relative_to(tmp_path / "cache" / "features" / "efficientnet-lite0")

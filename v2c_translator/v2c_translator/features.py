@@ -607,7 +607,7 @@ def cache_splits(
             tmp.replace(path)
             feats[k][i] = f  # float16, as on a later cache hit
     ids, commands = [a.clip_id for a in dataset.annotations], [a.command for a in dataset.annotations]
-    lengths = np.array([a.end - a.start + 1 for a in dataset.annotations], dtype=np.int64)
+    lengths = np.array([a.num_frames for a in dataset.annotations], dtype=np.int64)
     return [FeatureSet(ids, commands, f, masks, lengths) for f in feats]
 
 
