@@ -7,10 +7,10 @@ Each argument is one of
 - an IIT-V2C-format annotation file (``<root>/<split>.txt`` with videos under ``<root>/videos``):
   every clip in it; the ground truth is printed beside each prediction, and the exact match at the end.
 
-Only the ``n`` (30) uniformly sampled frames of a clip go through the CNN. Of a whole video or frames
-folder only those are decoded into images (the hand window of a ``-hand`` model is tracked over them
-alone); a clip of a clip list is read whole, so its hand window is tracked over every frame, as
-``v2c-features`` and the translator node track it.
+Only the ``n`` (30) uniformly sampled frames of a clip go through the CNN. The hand window of a
+``-hand`` model is tracked over every frame of the clip, as ``v2c-features`` and the translator node
+track it: a whole video or frames folder is decoded one frame at a time and only the sampled frames
+are kept (without a hand window only those are decoded); a clip of a clip list is read whole.
 ``--objects`` grounds the commands in the objects a robot would see (:mod:`v2c_translator.grounding`):
 a command naming none of them is re-decoded among them; the decoder's own command is then printed
 after the line (and written as ``ungrounded`` to ``--json``).
@@ -31,8 +31,9 @@ import torch
 
 from robot_description.catalog import OBJECTS_BY_COMMAND_NAME
 from v2c_translator.dataset.loader import FRAME_SUFFIXES, VIDEO_SUFFIXES, ClipError, IITV2CDataset, sample_uniform
-from v2c_translator.features import default_threads
+from v2c_translator.features import EXTRACTORS, default_threads
 from v2c_translator.grounding import DEFAULT_GROUNDING, GroundingConfig
+from v2c_translator.hand_crop import HandTracker
 from v2c_translator.inference import ModelLoadError, Translator
 
 KNOWN_OBJECTS = frozenset(n for names in OBJECTS_BY_COMMAND_NAME.values() for n in names)
@@ -59,26 +60,14 @@ def default_model_dir() -> Path:
         return repo
 
 
-def read_sampled_frames(path: Path, n: int) -> tuple[np.ndarray, int]:
-    """The ``n`` uniformly sampled frames of a whole video file or frames folder, ``(<=n, H, W, 3)``
-    uint8 RGB, and how many frames it has.
+def _frame_files(path: Path) -> list[Path]:
+    files = sorted(p for p in path.iterdir() if p.suffix.lower() in FRAME_SUFFIXES)
+    if not files:
+        raise ClipError(f"{path}: no frame images ({', '.join(sorted(FRAME_SUFFIXES))})")
+    return files
 
-    Raises:
-        ClipError: unreadable video or image, or no frames.
-    """
-    if path.is_dir():
-        files = sorted(p for p in path.iterdir() if p.suffix.lower() in FRAME_SUFFIXES)
-        if not files:
-            raise ClipError(f"{path}: no frame images ({', '.join(sorted(FRAME_SUFFIXES))})")
-        frames = []
-        for f in (files[i] for i in sample_uniform(len(files), n)):
-            bgr = cv2.imread(str(f), cv2.IMREAD_COLOR)
-            if bgr is None:
-                raise ClipError(f"{f}: cannot read frame image")
-            frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
-        if len({f.shape for f in frames}) != 1:
-            raise ClipError(f"{path}: frames differ in size")
-        return np.stack(frames), len(files)
+
+def _count_video_frames(path: Path) -> int:
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
@@ -90,36 +79,76 @@ def read_sampled_frames(path: Path, n: int) -> tuple[np.ndarray, int]:
         cap.release()
     if count == 0:
         raise ClipError(f"{path}: video has no frames")
-    wanted = set(sample_uniform(count, n).tolist())
+    return count
+
+
+def _decoded(path: Path, count: int, only: frozenset[int] | None) -> Iterator[tuple[int, np.ndarray]]:
+    """``(index, (H, W, 3) uint8 RGB)`` of a video's or frames folder's frames in order, one at a
+    time: every frame, or only the indices in ``only``."""
+    if path.is_dir():
+        for i, f in enumerate(_frame_files(path)):
+            if only is None or i in only:
+                bgr = cv2.imread(str(f), cv2.IMREAD_COLOR)
+                if bgr is None:
+                    raise ClipError(f"{f}: cannot read frame image")
+                yield i, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+        return
     cap = cv2.VideoCapture(str(path))
-    frames = []
     try:
         for i in range(count):
             if not cap.grab():
                 break
-            if i in wanted:
+            if only is None or i in only:
                 ok, bgr = cap.retrieve()
                 if not ok:
                     raise ClipError(f"{path}: cannot decode frame {i}")
-                frames.append(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB))
+                yield i, cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
     finally:
         cap.release()
-    return np.stack(frames), count
 
 
-def iter_clips(arg: Path, n: int) -> Iterator[tuple[str, np.ndarray, int, str | None]]:
-    """``(clip id, frames, the clip's frame count, ground truth or None)`` for one command-line
-    argument: a clip list's clips with all their frames, a video's or folder's ``n`` sampled frames."""
+def read_sampled_frames(path: Path, n: int, track: bool = False) -> tuple[np.ndarray, int, np.ndarray | None]:
+    """The ``n`` uniformly sampled frames of a whole video file or frames folder, ``(<=n, H, W, 3)``
+    uint8 RGB, how many frames it has, and with ``track`` the hand windows ``(<=n, 3)`` (x0, y0,
+    side; px) of the sampled frames, tracked over every frame as for a clip held whole
+    (:func:`~v2c_translator.hand_crop.hand_boxes`), else ``None``.
+
+    Only the sampled frames are kept: tracking decodes every frame, one at a time; without it only
+    the sampled ones are decoded.
+
+    Raises:
+        ClipError: unreadable video or image, no frames, or frames of different sizes.
+    """
+    count = len(_frame_files(path)) if path.is_dir() else _count_video_frames(path)
+    wanted = frozenset(sample_uniform(count, n).tolist())
+    tracker = HandTracker() if track else None
+    frames, boxes, shape = [], [], None
+    for i, frame in _decoded(path, count, None if track else wanted):
+        if shape is None:
+            shape = frame.shape
+        elif frame.shape != shape:
+            raise ClipError(f"{path}: frames differ in size (frame {i} is {frame.shape[1]}×{frame.shape[0]})")
+        box = tracker.update(frame) if tracker else None
+        if i in wanted:
+            frames.append(frame)
+            boxes.append(box)
+    return np.stack(frames), count, np.array(boxes, dtype=np.int64) if tracker else None
+
+
+def iter_clips(arg: Path, tr: Translator) -> Iterator[tuple[str, np.ndarray, int, str | None]]:
+    """``(clip id, the features of its sampled frames, the clip's frame count, ground truth or None)``
+    for one command-line argument: each clip of a clip list, or the whole video or frames folder.
+    Either way the hand window of a ``-hand`` model is tracked over every frame of the clip."""
     if not arg.exists():
         raise FileNotFoundError(f"{arg}: no such video, frames folder or clip list")
     if arg.is_file() and arg.suffix == ".txt":
-        ds = IITV2CDataset(arg.parent, arg.stem, n_frames=n)
+        ds = IITV2CDataset(arg.parent, arg.stem, n_frames=tr.n_frames)
         for i, a in enumerate(ds.annotations):
             frames = ds.clip_frames(i)
-            yield a.clip_id, frames, len(frames), a.command
+            yield a.clip_id, tr.clip_features(frames), len(frames), a.command
     elif arg.is_dir() or arg.suffix.lower() in VIDEO_SUFFIXES:
-        frames, count = read_sampled_frames(arg, n)
-        yield (arg.name if arg.is_dir() else arg.stem), frames, count, None
+        frames, count, boxes = read_sampled_frames(arg, tr.n_frames, track=EXTRACTORS[tr.extractor_name].hand)
+        yield (arg.name if arg.is_dir() else arg.stem), tr.extract(frames, boxes), count, None
     else:
         raise ValueError(f"{arg}: not a video ({', '.join(VIDEO_SUFFIXES)}), frames folder or .txt clip list")
 
@@ -156,8 +185,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         tr = Translator.load(args.model or default_model_dir())
         for arg in args.inputs:
-            for clip, frames, count, truth in iter_clips(arg, tr.n_frames):
-                t = tr.translate_features(tr.clip_features(frames), args.beam, seen, grounding, count)
+            for clip, feats, count, truth in iter_clips(arg, tr):
+                t = tr.translate_features(feats, args.beam, seen, grounding, count)
                 line = f"{clip}\t{t.text}\t{t.confidence:.3f}"
                 if truth is not None:
                     scored += 1

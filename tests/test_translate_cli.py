@@ -1,0 +1,93 @@
+"""v2c-translate on a whole video or frames folder reads the clip as the node and v2c-features do:
+the sampled frames through the CNN, the hand window tracked over every frame."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from v2c_translator import translate_cli
+from v2c_translator.dataset.loader import ClipError, read_clip_frames, sample_uniform
+from v2c_translator.hand_crop import hand_boxes
+from v2c_translator.inference import Translator
+
+N = 30
+
+
+def reaching_arm(count: int = 48) -> np.ndarray:
+    """``(count, 120, 160, 3)`` uint8 RGB: a still scene and an arm reaching down to the right,
+    faster than the sampled frames can follow."""
+    rng = np.random.default_rng(3)
+    frames = np.repeat(rng.integers(0, 255, (1, 120, 160, 3), dtype=np.uint8), count, axis=0)
+    for i, f in enumerate(frames):
+        f[: 20 + 2 * i, 20 + 2 * i : 30 + 2 * i] = 250
+    return frames
+
+
+def write_folder(folder: Path, frames: np.ndarray) -> Path:
+    folder.mkdir()
+    for j, f in enumerate(frames):
+        cv2.imwrite(str(folder / f"{j:06d}.png"), cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+    return folder
+
+
+def write_video(path: Path, frames: np.ndarray) -> Path:
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 15, (frames.shape[2], frames.shape[1]))
+    for f in frames:
+        writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
+    writer.release()
+    return path
+
+
+def test_a_folder_and_a_video_give_the_sampled_frames_and_windows_tracked_over_every_frame(tmp_path) -> None:
+    frames = reaching_arm()
+    picked = sample_uniform(len(frames), N)
+    video = write_video(tmp_path / "clip.avi", frames)
+    decoded = read_clip_frames(video, 0, len(frames) - 1)  # MJPG is lossy: what a reader of the video sees
+    for path, truth in ((write_folder(tmp_path / "clip", frames), frames), (video, decoded)):
+        got, count, boxes = translate_cli.read_sampled_frames(path, N, track=True)
+        assert count == len(frames) and np.array_equal(got, truth[picked])
+        assert np.array_equal(boxes, hand_boxes(truth)[picked])
+        # what tracking the sampled frames alone gives instead (the bug this reader fixes)
+        assert not np.array_equal(boxes, hand_boxes(truth[picked]))
+        untracked, count, none = translate_cli.read_sampled_frames(path, N)
+        assert none is None and count == len(frames) and np.array_equal(untracked, got)
+    short, count, boxes = translate_cli.read_sampled_frames(tmp_path / "clip", 60, track=True)
+    assert count == len(frames) == len(short) and np.array_equal(boxes, hand_boxes(frames))
+
+
+def test_v2c_translate_gives_a_hand_model_the_command_of_the_whole_clip(tmp_path, capsys) -> None:
+    """The features, command and confidence of a frames folder are those of the clip held whole."""
+    model = tmp_path / "m"
+    tr = Translator.create_untrained(model, extractor="efficientnet-lite0-grid3-hand", arch="cellattention", hidden=32)
+    frames = reaching_arm()
+    whole = tr.translate_frames(frames)
+    folder = write_folder(tmp_path / "clip", frames)
+    [(clip, feats, count, truth)] = translate_cli.iter_clips(folder, tr)
+    assert (clip, count, truth) == ("clip", len(frames), None)
+    np.testing.assert_allclose(feats, tr.clip_features(frames), atol=1e-5)
+    sampled_alone = tr.clip_features(frames[sample_uniform(len(frames), N)])
+    assert not np.allclose(feats, sampled_alone, atol=1e-3)  # the hand cells differ
+    js = tmp_path / "out.json"
+    assert translate_cli.main([str(folder), "--model", str(model), "--json", str(js), "--threads", "2"]) == 0
+    clip, text, confidence = capsys.readouterr().out.strip().split("\t")
+    assert (clip, text) == ("clip", whole.text) and float(confidence) == pytest.approx(whole.confidence, abs=1e-3)
+    assert json.loads(js.read_text()) == [{"clip": "clip", "command": whole.text}]
+
+
+def test_frames_of_different_sizes_are_a_clear_error(tmp_path, capsys) -> None:
+    folder = write_folder(tmp_path / "clip", reaching_arm(8))
+    cv2.imwrite(str(folder / "000009.png"), np.zeros((60, 80, 3), np.uint8))
+    for track in (True, False):
+        with pytest.raises(ClipError, match="differ in size"):
+            translate_cli.read_sampled_frames(folder, N, track=track)
+    with pytest.raises(ClipError, match="no frame images"):
+        translate_cli.read_sampled_frames(write_folder(tmp_path / "empty", reaching_arm(0)), N)
+    Translator.create_untrained(tmp_path / "m", hidden=32)
+    assert translate_cli.main([str(folder), "--model", str(tmp_path / "m")]) == 1
+    err = capsys.readouterr().err
+    assert "differ in size" in err and err.count("\n") == 1
