@@ -35,8 +35,8 @@ def write_folder(folder: Path, frames: np.ndarray) -> Path:
     return folder
 
 
-def write_video(path: Path, frames: np.ndarray) -> Path:
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 15, (frames.shape[2], frames.shape[1]))
+def write_video(path: Path, frames: np.ndarray, fps: float = 15) -> Path:
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), fps, (frames.shape[2], frames.shape[1]))
     for f in frames:
         writer.write(cv2.cvtColor(f, cv2.COLOR_RGB2BGR))
     writer.release()
@@ -67,8 +67,8 @@ def test_v2c_translate_gives_a_hand_model_the_command_of_the_whole_clip(tmp_path
     frames = reaching_arm()
     whole = tr.translate_frames(frames)
     folder = write_folder(tmp_path / "clip", frames)
-    [(clip, feats, count, truth)] = translate_cli.iter_clips(folder, tr)
-    assert (clip, count, truth) == ("clip", len(frames), None)
+    [(clip, feats, count, fps, truth)] = translate_cli.iter_clips(folder, tr)
+    assert (clip, count, fps, truth) == ("clip", len(frames), None, None)
     np.testing.assert_allclose(feats, tr.clip_features(frames), atol=1e-5)
     sampled_alone = tr.clip_features(frames[sample_uniform(len(frames), N)])
     assert not np.allclose(feats, sampled_alone, atol=1e-3)  # the hand cells differ
@@ -76,7 +76,8 @@ def test_v2c_translate_gives_a_hand_model_the_command_of_the_whole_clip(tmp_path
     assert translate_cli.main([str(folder), "--model", str(model), "--json", str(js), "--threads", "2"]) == 0
     clip, text, confidence = capsys.readouterr().out.strip().split("\t")
     assert (clip, text) == ("clip", whole.text) and float(confidence) == pytest.approx(whole.confidence, abs=1e-3)
-    assert json.loads(js.read_text()) == [{"clip": "clip", "command": whole.text}]
+    [record] = json.loads(js.read_text())
+    assert record == {"clip": "clip", "command": whole.text, "confidence": pytest.approx(whole.confidence, abs=1e-4)}
 
 
 def test_frames_of_different_sizes_are_a_clear_error(tmp_path, capsys) -> None:
@@ -91,3 +92,29 @@ def test_frames_of_different_sizes_are_a_clear_error(tmp_path, capsys) -> None:
     assert translate_cli.main([str(folder), "--model", str(tmp_path / "m")]) == 1
     err = capsys.readouterr().err
     assert "differ in size" in err and err.count("\n") == 1
+
+
+def test_a_duration_model_reads_a_video_at_the_rate_the_video_records(tmp_path, capsys) -> None:
+    """A video's own frame rate reaches the model (a 30 fps clip of 48 frames is 24 frames of its
+    15 fps corpus); a frames folder has none unless ``--fps`` gives it; ``--fps`` overrides."""
+    model = tmp_path / "m"
+    tr = Translator.create_untrained(model, arch="cellattention", extractor="efficientnet-lite0-grid3", hidden=32,
+                                     duration=True, fps=15)  # fmt: skip
+    frames = reaching_arm()
+    video = write_video(tmp_path / "clip.avi", frames, fps=30)
+    folder = write_folder(tmp_path / "clip", frames)
+    assert translate_cli.video_fps(video) == pytest.approx(30.0) and translate_cli.video_fps(folder) is None
+    [(_, feats, count, fps, _)] = translate_cli.iter_clips(video, tr)
+    assert count == 48 and fps == pytest.approx(30.0)
+    expected = tr.translate_features(feats, length=48, fps=30.0)
+    assert translate_cli.main([str(video), "--model", str(model)]) == 0
+    assert capsys.readouterr().out.split("\t")[1:] == [expected.text, f"{expected.confidence:.3f}\n"]
+    [(_, folder_feats, _, none, _)] = translate_cli.iter_clips(folder, tr)
+    assert none is None
+    for argv, rate in (([], None), (["--fps", "30"], 30.0), (["--fps", "7.5"], 7.5)):
+        assert translate_cli.main([str(folder), "--model", str(model), *argv]) == 0
+        want = tr.translate_features(folder_feats, length=48, fps=rate)
+        assert capsys.readouterr().out.split("\t")[1:] == [want.text, f"{want.confidence:.3f}\n"]
+    with pytest.raises(SystemExit):
+        translate_cli.main([str(folder), "--model", str(model), "--fps", "0"])
+    assert "--fps must be a positive frame rate" in capsys.readouterr().err

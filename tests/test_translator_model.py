@@ -355,6 +355,30 @@ def test_the_translator_gives_a_duration_model_each_clips_frame_count(tmp_path) 
         tr.translate_features(every, length=20)
 
 
+def test_a_duration_model_reads_a_clip_recorded_at_another_rate_at_its_corpus_rate(tmp_path) -> None:
+    """A 90-frame clip recorded at 30 fps is read as the 45 frames it would have at the corpus's
+    15 fps; without the rate it is read as 90; a model whose config records no rate keeps counts."""
+    tr = Translator.create_untrained(tmp_path / "d", arch="cellattention", extractor="efficientnet-lite0-grid3",
+                                     hidden=32, duration=True, fps=15)  # fmt: skip
+    assert tr.fps == 15.0 and Translator.load(tmp_path / "d").fps == 15.0
+    assert [tr.duration_frames(90, 30.0), tr.duration_frames(90, None), tr.duration_frames(1, 60.0)] == [45, 90, 1]
+    assert tr.duration_frames(44, 7.5) == 88
+    for bad in (0.0, -15.0, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="fps"):
+            tr.duration_frames(30, bad)
+    rng = np.random.default_rng(6)
+    sampled = tr.extract(rng.integers(0, 255, (30, 48, 64, 3), dtype=np.uint8))
+    at_15 = tr.translate_features(sampled, length=45)
+    assert tr.translate_features(sampled, length=90, fps=30.0) == at_15
+    assert tr.translate_features(sampled, length=45, fps=15.0) == at_15
+    assert tr.translate_features(sampled, length=90).confidence != at_15.confidence
+    frames = rng.integers(0, 255, (40, 48, 64, 3), dtype=np.uint8)
+    assert tr.translate_frames(frames, fps=15.0) == tr.translate_frames(frames)
+    assert tr.translate_frames(frames, fps=30.0) == tr.translate_features(tr.clip_features(frames), length=40, fps=30.0)
+    unknown = Translator.create_untrained(tmp_path / "u", hidden=32, duration=True)
+    assert unknown.fps is None and unknown.duration_frames(90, 30.0) == 90
+
+
 @pytest.mark.parametrize("arch", ["attention", "cellattention"])
 def test_cell_projection_model_saves_loads_and_checks_its_extractor(tmp_path, arch: str) -> None:
     """A grid-feature model with the shared per-cell projection: save/load gives identical

@@ -68,7 +68,10 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     assert lines[1].split("\t")[0] == "clip"
     assert lines[-1] == "exact match 4/4 (100.0%)"
     records = json.loads(js.read_text())
-    assert len(records) == 6 and records[0] == {"clip": "P01_cam01_P01_t2", "command": "bothhand carry pan"}
+    assert len(records) == 6 and records[0]["clip"] == "P01_cam01_P01_t2"
+    assert (
+        records[0]["command"] == "bothhand carry pan" and f"{records[0]['confidence']:.3f}" == lines[0].split("\t")[2]
+    )
 
     # v2c-eval translation: the results table over two model folders, Markdown and JSON
     md, js = tmp_path / "results.md", tmp_path / "results.json"

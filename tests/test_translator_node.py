@@ -195,6 +195,26 @@ def test_bag_through_translator_equals_offline_translate(
     assert tr.running()
 
 
+def test_a_demonstration_recorded_at_another_rate_is_read_at_the_models_corpus_rate(
+    start_node, probe, tmp_path, ros_domain
+) -> None:
+    """Told the frames were recorded at 30 fps (``stream_fps``), the node gives a model that reads
+    durations each clip's length at its corpus's 15 fps: the bag's commands are those of the offline
+    ``v2c-translate --fps 30``, and not all those of the clips read at 15 fps."""
+    from v2c_translator.inference import Translator
+
+    model = tmp_path / "duration"
+    Translator.create_untrained(model, duration=True, fps=15)
+    at_30 = {r["clip"]: r["command"] for r in _offline(model, tmp_path, "--fps", "30")}
+    at_15 = {r["clip"]: r["command"] for r in _offline(model, tmp_path)}
+    assert at_30 != at_15  # the rate changes what this model reads
+    tr = _start_translator(start_node, model, "stream_fps:=30.0")
+    assert tr.wait_for_output("stream 30 fps (model 15.0)", 5), tr.output()
+    statuses = probe.collect(DiagnosticArray, topics.TRANSLATOR_STATUS, topics.RELIABLE_QOS)
+    reports = _play_bag(probe, statuses, ros_domain, tr)
+    assert {r["clip"]: r["command"] for r in reports} == at_30
+
+
 SEEN = ("spoon", "spatula", "bowl", "orange", "table")
 """What the grounding test's robot sees: the committed model's commands for two of the bag's clips
 name something else (an egg, a kettle)."""
@@ -437,5 +457,7 @@ def test_missing_or_corrupt_model_or_bad_parameter_exit_with_one_line(start_node
     assert "corrupt" in line and "model.pt" in line
     line = _expect_startup_failure(start_node, "-p", f"model_dir:={untrained_model}", "-p", "beam_width:=0")
     assert "beam_width" in line
+    line = _expect_startup_failure(start_node, "-p", f"model_dir:={untrained_model}", "-p", "stream_fps:=-30.0")
+    assert "stream_fps" in line
     line = _expect_startup_failure(start_node, "-p", f"model_dir:={untrained_model}", "-p", "n_frames:=12")
     assert "n_frames=12" in line and "n=30" in line

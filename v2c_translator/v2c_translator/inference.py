@@ -260,6 +260,9 @@ class Translator:
         n_frames: frames per clip the model reads (30 by default).
         feature_dim: per-frame feature width (1280).
         hand_net: the tuned hand network file of a ``-handtuned`` extractor, else ``None``.
+        fps: the frame rate of the corpus the model was trained on (frames/s, from the dataset's
+            generation settings in its config), or ``None`` where the config does not say (the
+            real IIT-V2C).
     """
 
     def __init__(
@@ -280,6 +283,8 @@ class Translator:
         self.n_frames: int = model.cfg.n_frames
         self.feature_dim: int = model.cfg.feature_dim
         self.hand_net = hand_net
+        fps = config.get("dataset", {}).get("generation", {}).get("config", {}).get("fps")
+        self.fps: float | None = float(fps) if fps else None
 
     @classmethod
     def load(cls, model_dir: str | Path, device: str = "cpu", runtime: str | None = None) -> Translator:
@@ -304,11 +309,13 @@ class Translator:
         hidden: int = 512,
         seed: int = 0,
         duration: bool = False,
+        fps: float | None = None,
     ) -> Translator:
         """Write a real but untrained model folder (random weights from ``seed``) and load it.
 
-        ``vocab`` defaults to every word of the command language. For tests of code that needs a
-        model folder; its outputs are valid vocabulary words but meaningless.
+        ``vocab`` defaults to every word of the command language; ``fps``: the corpus frame rate
+        its config records (default: none). For tests of code that needs a model folder; its
+        outputs are valid vocabulary words but meaningless.
         """
         vocab = vocab or Vocabulary(sorted(WORDS))
         torch.manual_seed(seed)
@@ -323,7 +330,10 @@ class Translator:
             uncentred=1 if EXTRACTORS[extractor].hand else 0,
             duration=duration,
         )
-        save_model(model_dir, Captioner(cfg), vocab, extractor, metrics={}, extra={"trained": False, "seed": seed})
+        extra = {"trained": False, "seed": seed} | (
+            {"dataset": {"generation": {"config": {"fps": fps}}}} if fps else {}
+        )
+        save_model(model_dir, Captioner(cfg), vocab, extractor, metrics={}, extra=extra)
         return cls.load(model_dir)
 
     @cached_property
@@ -388,6 +398,7 @@ class Translator:
         seen: Collection[str] | None = None,
         grounding: GroundingConfig = DEFAULT_GROUNDING,
         length: int | None = None,
+        fps: float | None = None,
     ) -> Translation:
         """All of one clip's per-frame features ``(T, D)`` → its command.
 
@@ -396,14 +407,33 @@ class Translator:
         of the objects the robot sees; a command naming none of them is grounded in them
         (:meth:`ground`). ``None``: not grounded. ``length``: the clip's frame count, where
         ``features`` are those of its sampled frames only (:meth:`clip_features`); default ``T``.
+        ``fps``: the frame rate the clip was recorded at (frames/s; default: the model's
+        :attr:`fps`): a model that reads durations is given the clip's length in frames at its
+        corpus's rate (:meth:`duration_frames`).
 
         Raises:
-            ValueError: wrong shape, no frames, non-finite values, ``beam < 1`` or ``length < T``.
+            ValueError: wrong shape, no frames, non-finite values, ``beam < 1``, ``length < T`` or ``fps <= 0``.
         """
         if length is not None and length < len(features):
             raise ValueError(f"length {length}: a clip of at least the {len(features)} frames given")
         f, m = self._prepare(features)
-        return self.translate_sampled(f, m, beam, seen, grounding, len(features) if length is None else length)
+        n = self.duration_frames(len(features) if length is None else length, fps)
+        return self.translate_sampled(f, m, beam, seen, grounding, n)
+
+    def duration_frames(self, frames: int, fps: float | None = None) -> int:
+        """A clip of ``frames`` frames recorded at ``fps`` frames/s, as a frame count at the
+        model's corpus rate :attr:`fps`: ``max(1, round(frames * self.fps / fps))`` (a 30 fps
+        clip of 60 frames is 30 frames of a 15 fps corpus); ``frames`` itself where ``fps`` is
+        ``None`` or the model's rate is unknown.
+
+        Raises:
+            ValueError: ``fps <= 0`` or not finite.
+        """
+        if fps is None:
+            return frames
+        if not math.isfinite(fps) or fps <= 0:
+            raise ValueError(f"fps must be a positive frame rate (frames/s), got {fps}")
+        return frames if self.fps is None else max(1, round(frames * self.fps / fps))
 
     def translate_sampled(
         self,
@@ -479,7 +509,8 @@ class Translator:
         beam: int = 1,
         seen: Collection[str] | None = None,
         grounding: GroundingConfig = DEFAULT_GROUNDING,
+        fps: float | None = None,
     ) -> Translation:
         """All of one clip's ``(T, H, W, 3)`` uint8 RGB frames → its command (:meth:`clip_features`;
-        ``seen``, ``grounding``: as :meth:`translate_features`)."""
-        return self.translate_features(self.clip_features(frames), beam, seen, grounding, len(frames))
+        ``seen``, ``grounding``, ``fps``: as :meth:`translate_features`)."""
+        return self.translate_features(self.clip_features(frames), beam, seen, grounding, len(frames), fps)

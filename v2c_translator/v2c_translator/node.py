@@ -102,6 +102,9 @@ class TranslatorConfig:
         n_frames: frames the clip's features are sampled to (0 = the model's own n; any other value
             must equal it, the encoder was trained for that length).
         beam_width: 1 = greedy decoding, more = beam search.
+        stream_fps: the frame rate the demonstration frames were recorded at (frames/s); a model
+            that reads each clip's duration is given it in frames at its corpus's rate
+            (:meth:`~v2c_translator.inference.Translator.duration_frames`). 0 = the corpus's rate.
         clip: segmentation, batching and queue settings.
         grounding: grounding each command in the objects the robot's vision reports on
             ``/v2c/objects`` (:mod:`v2c_translator.grounding`; parameters ``grounding_enabled``,
@@ -114,6 +117,7 @@ class TranslatorConfig:
     runtime: str = ""
     n_frames: int = 0
     beam_width: int = 1
+    stream_fps: float = 0.0
     clip: ClipConfig = field(default_factory=ClipConfig)
     grounding: GroundingConfig = field(default_factory=GroundingConfig)
 
@@ -143,6 +147,11 @@ PARAMETERS: dict[str, tuple[str, dict[str, Any]]] = {
     "runtime": ("what runs the CNN: onnxruntime or torch; empty = $V2C_RUNTIME, else onnxruntime on the CPU", _STR),
     "n_frames": ("frames each clip is sampled to; 0 = the model's own n", _int(0, 1000)),
     "beam_width": ("decoder beam width; 1 = greedy", _int(1, 20)),
+    "stream_fps": (
+        "frames/s the demonstration was recorded at (a duration model reads each clip's length at its corpus's rate); "
+        "0 = the corpus's rate",
+        _float(0.0, 1000.0),
+    ),
     "idle_gap_s": ("a clip ends after this many seconds without frames", _float(0.05, 60.0)),
     "max_clip_frames": ("a clip ends when it holds this many frames", _int(2, 100000)),
     "min_clip_frames": ("clips with fewer frames are reported as too short, not translated", _int(1, 1000)),
@@ -250,7 +259,7 @@ class TranslatorNode(Node):
         self.segmenter = ClipSegmenter(self.config.clip)
         self.command_pub = self.create_publisher(String, topics.COMMAND, topics.RELIABLE_QOS)
         self.status_pub = self.create_publisher(DiagnosticArray, topics.TRANSLATOR_STATUS, topics.RELIABLE_QOS)
-        beam, grounding = self.config.beam_width, self.config.grounding
+        beam, grounding, fps = self.config.beam_width, self.config.grounding, self.config.stream_fps or None
         self.seen: frozenset[str] | None = None  # the latest /v2c/objects names (None: none yet)
         self.bad_objects = 0
         self.clips_grounded = 0
@@ -258,7 +267,7 @@ class TranslatorNode(Node):
         self.pipeline = FeaturePipeline(
             stream,
             lambda feats, frames: self.translator.translate_features(
-                feats, beam=beam, seen=self.seen, grounding=grounding, length=frames
+                feats, beam=beam, seen=self.seen, grounding=grounding, length=frames, fps=fps
             ),
             self.config.clip,
             self._on_result,
@@ -282,6 +291,7 @@ class TranslatorNode(Node):
             f"translator ready: model n={self.translator.n_frames} D={self.translator.feature_dim}, beam {c.beam_width}, "
             f"idle gap {c.clip.idle_gap_s} s, clips {c.clip.min_clip_frames}..{c.clip.max_clip_frames} frames, "
             f"batch {c.clip.feature_batch}, queue {c.clip.queue_frames}, "
+            + (f"stream {c.stream_fps:g} fps (model {self.translator.fps or 'unknown'}), " if c.stream_fps else "")
             + (
                 f"grounded in {topics.OBJECTS} (beam {c.grounding.beam}, min ratio {c.grounding.min_ratio})"
                 if c.grounding.enabled

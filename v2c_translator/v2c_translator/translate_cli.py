@@ -11,6 +11,9 @@ Only the ``n`` (30) uniformly sampled frames of a clip go through the CNN. The h
 ``-hand`` model is tracked over every frame of the clip, as ``v2c-features`` and the translator node
 track it: a whole video or frames folder is decoded one frame at a time and only the sampled frames
 are kept (without a hand window only those are decoded); a clip of a clip list is read whole.
+A model that reads each clip's duration is given it in frames at its corpus's rate: a video file's
+clips are converted from the rate the file records, a frames folder's are taken to be at the
+corpus's rate unless ``--fps`` says otherwise (``--fps`` overrides both).
 ``--objects`` grounds the commands in the objects a robot would see (:mod:`v2c_translator.grounding`):
 a command naming none of them is re-decoded among them; the decoder's own command is then printed
 after the line (and written as ``ungrounded`` to ``--json``).
@@ -135,20 +138,42 @@ def read_sampled_frames(path: Path, n: int, track: bool = False) -> tuple[np.nda
     return np.stack(frames), count, np.array(boxes, dtype=np.int64) if tracker else None
 
 
-def iter_clips(arg: Path, tr: Translator) -> Iterator[tuple[str, np.ndarray, int, str | None]]:
-    """``(clip id, the features of its sampled frames, the clip's frame count, ground truth or None)``
-    for one command-line argument: each clip of a clip list, or the whole video or frames folder.
-    Either way the hand window of a ``-hand`` model is tracked over every frame of the clip."""
+def video_fps(path: Path) -> float | None:
+    """The frame rate a video file says it was recorded at (frames/s); ``None`` for a frames folder
+    or a video that does not say."""
+    if path.is_dir():
+        return None
+    cap = cv2.VideoCapture(str(path))
+    try:
+        fps = cap.get(cv2.CAP_PROP_FPS) if cap.isOpened() else 0.0
+    finally:
+        cap.release()
+    return float(fps) if fps > 0 and np.isfinite(fps) else None
+
+
+Clip = tuple[str, np.ndarray, int, float | None, str | None]
+"""What :func:`iter_clips` yields for each clip: its id, the features of its sampled frames, its frame
+count, the frame rate it was recorded at (frames/s, ``None``: unknown) and its ground truth (or ``None``)."""
+
+
+def iter_clips(arg: Path, tr: Translator) -> Iterator[Clip]:
+    """Each clip (:data:`Clip`) of one command-line argument: every clip of a clip list, or the
+    whole video or frames folder. Either way the hand window of a ``-hand`` model is tracked over
+    every frame of the clip."""
     if not arg.exists():
         raise FileNotFoundError(f"{arg}: no such video, frames folder or clip list")
     if arg.is_file() and arg.suffix == ".txt":
         ds = IITV2CDataset(arg.parent, arg.stem, n_frames=tr.n_frames)
+        rates: dict[Path, float | None] = {}
         for i, a in enumerate(ds.annotations):
             frames = ds.clip_frames(i)
-            yield a.clip_id, tr.clip_features(frames), len(frames), a.command
+            video = ds.video_path(a)
+            if video not in rates:
+                rates[video] = video_fps(video)
+            yield a.clip_id, tr.clip_features(frames), len(frames), rates[video], a.command
     elif arg.is_dir() or arg.suffix.lower() in VIDEO_SUFFIXES:
         frames, count, boxes = read_sampled_frames(arg, tr.n_frames, track=EXTRACTORS[tr.extractor_name].hand)
-        yield (arg.name if arg.is_dir() else arg.stem), tr.extract(frames, boxes), count, None
+        yield (arg.name if arg.is_dir() else arg.stem), tr.extract(frames, boxes), count, video_fps(arg), None
     else:
         raise ValueError(f"{arg}: not a video ({', '.join(VIDEO_SUFFIXES)}), frames folder or .txt clip list")
 
@@ -159,7 +184,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("inputs", nargs="+", type=Path, metavar="VIDEO_OR_FOLDER_OR_CLIPLIST")
     p.add_argument("--model", type=Path, default=None, help="model folder (default $V2C_MODEL or models/translator)")
     p.add_argument("--beam", type=int, default=1, help="beam width (1: greedy)")
-    p.add_argument("--json", type=Path, help='write [{"clip": id, "command": text}, ...] here')
+    p.add_argument("--json", type=Path, help='write [{"clip": id, "command": text, "confidence": p}, ...] here')
+    p.add_argument(
+        "--fps",
+        type=float,
+        help="frames/s the inputs were recorded at (default: a video file's own rate; for frames folders "
+        "the rate of the model's corpus): a model that reads durations converts each clip's length to its corpus's rate",
+    )
     p.add_argument("--threads", type=int, default=default_threads(), help="torch CPU threads")
     p.add_argument(
         "--objects",
@@ -170,6 +201,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.beam < 1:
         p.error("--beam must be >= 1")
+    if args.fps is not None and not (np.isfinite(args.fps) and args.fps > 0):
+        p.error("--fps must be a positive frame rate (frames/s)")
     try:
         grounding = GroundingConfig(min_ratio=args.min_ratio)
     except ValueError as e:
@@ -185,8 +218,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         tr = Translator.load(args.model or default_model_dir())
         for arg in args.inputs:
-            for clip, feats, count, truth in iter_clips(arg, tr):
-                t = tr.translate_features(feats, args.beam, seen, grounding, count)
+            for clip, feats, count, fps, truth in iter_clips(arg, tr):
+                t = tr.translate_features(feats, args.beam, seen, grounding, count, args.fps or fps)
                 line = f"{clip}\t{t.text}\t{t.confidence:.3f}"
                 if truth is not None:
                     scored += 1
@@ -196,7 +229,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if t.ungrounded:
                     print(f"  grounded in {sorted(seen or ())}: the decoder said '{t.ungrounded}'", flush=True)
                 records.append(
-                    {"clip": clip, "command": t.text, **({"ungrounded": t.ungrounded} if t.ungrounded else {})}
+                    {"clip": clip, "command": t.text, "confidence": t.confidence}
+                    | ({"ungrounded": t.ungrounded} if t.ungrounded else {})
                 )
     except (ModelLoadError, OSError, ValueError) as e:
         print(f"v2c-translate: {e}", file=sys.stderr)
