@@ -85,11 +85,14 @@ def _count_video_frames(path: Path) -> int:
     return count
 
 
-def _decoded(path: Path, count: int, only: frozenset[int] | None) -> Iterator[tuple[int, np.ndarray]]:
-    """``(index, (H, W, 3) uint8 RGB)`` of a video's or frames folder's frames in order, one at a
-    time: every frame, or only the indices in ``only``."""
-    if path.is_dir():
-        for i, f in enumerate(_frame_files(path)):
+def _decoded(
+    path: Path, files: list[Path] | None, count: int, only: frozenset[int] | None
+) -> Iterator[tuple[int, np.ndarray]]:
+    """``(index, (H, W, 3) uint8 RGB)`` of a video's ``count`` frames or a frames folder's ``files``
+    (listed once by the caller; ``None`` for a video) in order, one at a time: every frame, or only
+    the indices in ``only``."""
+    if files is not None:
+        for i, f in enumerate(files):
             if only is None or i in only:
                 bgr = cv2.imread(str(f), cv2.IMREAD_COLOR)
                 if bgr is None:
@@ -122,11 +125,12 @@ def read_sampled_frames(path: Path, n: int, track: bool = False) -> tuple[np.nda
     Raises:
         ClipError: unreadable video or image, no frames, or frames of different sizes.
     """
-    count = len(_frame_files(path)) if path.is_dir() else _count_video_frames(path)
+    files = _frame_files(path) if path.is_dir() else None
+    count = len(files) if files is not None else _count_video_frames(path)
     wanted = frozenset(sample_uniform(count, n).tolist())
     tracker = HandTracker() if track else None
     frames, boxes, shape = [], [], None
-    for i, frame in _decoded(path, count, None if track else wanted):
+    for i, frame in _decoded(path, files, count, None if track else wanted):
         if shape is None:
             shape = frame.shape
         elif frame.shape != shape:
