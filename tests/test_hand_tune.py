@@ -12,6 +12,7 @@ import torch
 from v2c_translator import hand_tune, train
 from v2c_translator.features import FeatureExtractor, load_backbone
 from v2c_translator.inference import HAND_NET, ModelLoadError, Translator
+from v2c_translator.schedule import LR_SCHEDULES
 
 COMMANDS = ["righthand take cup", "lefthand take milk box", "righthand pour milk box to cup", "garbage"]
 
@@ -118,7 +119,7 @@ def test_hand_tune_then_train_and_translate(tiny_dataset, tmp_path, monkeypatch,
         Translator.load(run)
 
 
-@pytest.mark.parametrize("schedule", hand_tune.LR_SCHEDULES)
+@pytest.mark.parametrize("schedule", LR_SCHEDULES)
 def test_an_interrupted_hand_tune_resumes_to_the_network_an_uninterrupted_run_gives(
     tiny_dataset, tmp_path, monkeypatch, capsys, schedule
 ) -> None:

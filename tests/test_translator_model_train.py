@@ -12,6 +12,7 @@ import torch
 
 from v2c_common.annotations import Annotation, read_annotations, write_annotations
 from v2c_translator import evaluation, train, translate_cli
+from v2c_translator.schedule import LR_SCHEDULES
 
 COMMANDS = ["righthand take cup", "lefthand open fridge", "bothhand carry pan", "garbage"]
 
@@ -150,15 +151,17 @@ def test_v2c_train_bad_config_is_a_one_line_error(tmp_path, capsys) -> None:
     assert "no annotation file" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("schedule", LR_SCHEDULES)
 def test_an_interrupted_v2c_train_resumes_to_the_model_an_uninterrupted_run_gives(
-    tiny_dataset, tmp_path, monkeypatch, capsys
+    tiny_dataset, tmp_path, monkeypatch, capsys, schedule
 ) -> None:
     monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
 
     def argv(out: str) -> list[str]:  # dropout: the resumed run must also restore torch's global generator
         return ["--dataset", str(tiny_dataset), "--out", str(tmp_path / out), "--arch", "paper", "--n-frames", "4",
                 "--hidden", "32", "--embed", "16", "--dropout", "0.3", "--lr", "0.02", "--batch-size", "2",
-                "--max-epochs", "6", "--patience", "6", "--seed", "3", "--threads", "1", "--quiet"]  # fmt: skip
+                "--max-epochs", "6", "--patience", "6", "--seed", "3", "--threads", "1", "--lr-schedule", schedule,
+                "--quiet"]  # fmt: skip
 
     assert train.main(argv("straight")) == 0
     real, calls = train.evaluate_loss_and_exact, []

@@ -38,17 +38,9 @@ from tqdm import tqdm
 from v2c_common.language import CommandParseError, parse
 from v2c_common.seeding import seed_everything
 from v2c_translator import checkpoint as ckpt
+from v2c_translator.schedule import check_schedule, scheduler
 
 FORMAT = "v2c-hand-tune/1"
-LR_SCHEDULES = ("constant", "cosine")
-"""The learning-rate schedules of :class:`HandTuneConfig`."""
-
-
-def lr_factor(schedule: str, step: int, total_steps: int) -> float:
-    """The learning rates' multiplier at optimiser step ``step`` (0-based) of ``total_steps``."""
-    if schedule == "constant":
-        return 1.0
-    return 0.5 * (1.0 + math.cos(math.pi * min(step, total_steps) / total_steps))
 
 
 @dataclass(frozen=True)
@@ -97,8 +89,7 @@ class HandTuneConfig:
             raise ValueError("frames, batch_size, max_epochs, patience, threads and n_frames must be positive")
         if self.frozen_blocks < 0 or min(self.lr, self.head_lr) <= 0 or not 0 <= self.dropout < 1:
             raise ValueError("frozen_blocks >= 0, lr and head_lr > 0, dropout in [0, 1)")
-        if self.lr_schedule not in LR_SCHEDULES:
-            raise ValueError(f"lr_schedule {self.lr_schedule!r}: one of {', '.join(LR_SCHEDULES)}")
+        check_schedule(self.lr_schedule)
 
 
 def object_label(command: str) -> str:
@@ -255,7 +246,7 @@ def tune(cfg: HandTuneConfig, progress: bool = True, resume: bool = False) -> di
         ]
     )
     steps = cfg.max_epochs * math.ceil(len(y_tr) / cfg.batch_size)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda step: lr_factor(cfg.lr_schedule, step, steps))
+    sched = scheduler(opt, cfg.lr_schedule, steps)
     history: list[dict] = []
     best, best_state, bad = -1.0, None, 0
     key = config_key | {"classes": classes}

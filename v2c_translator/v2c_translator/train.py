@@ -31,6 +31,7 @@ from v2c_common.vocabulary import Vocabulary
 from v2c_translator import checkpoint as ckpt
 from v2c_translator.features import EXTRACTORS, FeatureSet
 from v2c_translator.models import ARCHS, PAD_ID, RNNS, Captioner, ModelConfig, greedy_decode, sequence_loss
+from v2c_translator.schedule import LR_SCHEDULES, check_schedule, scheduler
 
 
 @dataclass(frozen=True)
@@ -49,6 +50,9 @@ class TrainConfig:
         hidden, embed, dropout, hand_dropout, center, proj, duration: see :class:`~v2c_translator.models.ModelConfig`
             (its ``cells`` come from the extractor: grid cells, plus the hand window, never centred).
         lr: Adam learning rate. batch_size: clips per step.
+        lr_schedule: ``"constant"`` (the paper's), or ``"cosine"``: the rate falls along a half
+            cosine from ``lr`` to zero at the last step of ``max_epochs`` (see
+            :mod:`~v2c_translator.schedule`; an early stop ends the run part way down).
         max_epochs, patience: epoch budget and early-stopping patience (epochs).
         max_words: longest command, EOC included.
         grad_clip: gradient-norm clip (0: off).
@@ -75,6 +79,7 @@ class TrainConfig:
     proj: int = 0
     duration: bool = False
     lr: float = 1e-4
+    lr_schedule: str = "constant"
     batch_size: int = 16
     max_epochs: int = 100
     patience: int = 10
@@ -91,6 +96,7 @@ class TrainConfig:
             raise ValueError(
                 f"extractor {self.extractor!r} and hand_net {self.hand_net!r}: a -handtuned extractor needs one, the others none"
             )
+        check_schedule(self.lr_schedule)
         if min(self.lr, self.batch_size, self.max_epochs, self.patience, self.threads) <= 0:
             raise ValueError("lr, batch_size, max_epochs, patience and threads must be positive")
 
@@ -149,6 +155,7 @@ def fit(
     train: FeatureSet,
     val: FeatureSet,
     lr: float = 1e-4,
+    lr_schedule: str = "constant",
     batch_size: int = 16,
     max_epochs: int = 100,
     patience: int = 10,
@@ -161,6 +168,7 @@ def fit(
     """Train a :class:`Captioner` with Adam and masked cross-entropy; keep the best validation epoch.
 
     Args:
+        lr_schedule: see :class:`TrainConfig` (the schedule spans ``max_epochs``).
         checkpoint: if given, the whole training state is saved there after every epoch, and a
             run whose file is already there continues from its last epoch: the result is the
             same as an uninterrupted run's (the weights bit for bit on the same thread count).
@@ -173,6 +181,7 @@ def fit(
     seed_everything(seed)
     model = Captioner(model_cfg)
     opt = torch.optim.Adam(model.parameters(), lr=lr, fused=True)
+    sched = scheduler(opt, lr_schedule, max_epochs * -(-len(train.clip_ids) // batch_size))
     gen = torch.Generator().manual_seed(seed)
     feats, masks = torch.from_numpy(train.features), torch.from_numpy(train.masks)
     lengths = None if train.lengths is None else torch.from_numpy(train.lengths)
@@ -181,12 +190,13 @@ def fit(
     best_key, best_state, best_epoch, stale = None, None, 0, 0
     key = {"model": asdict(model_cfg), "vocab": vocab.words, "clips": list(train.clip_ids)}
     key |= {"fit": {"lr": lr, "batch_size": batch_size, "max_epochs": max_epochs, "patience": patience}}
-    key["fit"] |= {"grad_clip": grad_clip, "seed": seed}
+    key["fit"] |= {"grad_clip": grad_clip, "seed": seed, "lr_schedule": lr_schedule}
     key |= run_key or {}
     if checkpoint is not None and checkpoint.is_file():
         state = ckpt.load(checkpoint, key)
         model.load_state_dict(state["model"])
         opt.load_state_dict(state["optimizer"])
+        sched.load_state_dict(state["scheduler"])
         gen.set_state(state["batch_rng"])
         torch.set_rng_state(state["torch_rng"])
         history = [Epoch(**h) for h in state["history"]]
@@ -213,6 +223,7 @@ def fit(
             if grad_clip > 0:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), grad_clip)
             opt.step()
+            sched.step()
             total += loss.item() * len(idx)
         val_loss, val_exact = evaluate_loss_and_exact(model, vocab, val)
         history.append(Epoch(epoch, total / len(order), val_loss, val_exact, time.perf_counter() - t0))
@@ -225,7 +236,8 @@ def fit(
             stale += 1
         if checkpoint is not None:
             ckpt.save(
-                checkpoint, key, model=model.state_dict(), optimizer=opt.state_dict(), batch_rng=gen.get_state(),
+                checkpoint, key, model=model.state_dict(), optimizer=opt.state_dict(), scheduler=sched.state_dict(),
+                batch_rng=gen.get_state(),
                 torch_rng=torch.get_rng_state(), history=[asdict(h) for h in history], best_key=best_key,
                 best_state=best_state, best_epoch=best_epoch, stale=stale,
             )  # fmt: skip
@@ -308,7 +320,8 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
         hand_dropout=cfg.hand_dropout, duration=cfg.duration,
     )  # fmt: skip
     model, history, best = fit(
-        model_cfg, vocab, splits[cfg.train_split], splits[cfg.val_split], lr=cfg.lr, batch_size=cfg.batch_size,
+        model_cfg, vocab, splits[cfg.train_split], splits[cfg.val_split], lr=cfg.lr, lr_schedule=cfg.lr_schedule,
+        batch_size=cfg.batch_size,
         max_epochs=cfg.max_epochs, patience=cfg.patience, grad_clip=cfg.grad_clip, seed=cfg.seed, progress=progress,
         checkpoint=checkpoint, run_key=run_key,
     )  # fmt: skip
@@ -452,8 +465,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         flag = "--" + f.name.replace("_", "-")
         if f.name == "test_splits":
             p.add_argument(flag, nargs="+", help="test split names (default test)")
-        elif f.name in ("arch", "rnn", "extractor"):
-            p.add_argument(flag, choices={"arch": ARCHS, "rnn": RNNS, "extractor": tuple(EXTRACTORS)}[f.name])
+        elif f.name in ("arch", "rnn", "extractor", "lr_schedule"):
+            choices = {"arch": ARCHS, "rnn": RNNS, "extractor": tuple(EXTRACTORS), "lr_schedule": LR_SCHEDULES}
+            p.add_argument(flag, choices=choices[f.name])
         elif isinstance(f.default, bool):
             p.add_argument(flag, type=_parse_bool, metavar="{true,false}")
         else:
