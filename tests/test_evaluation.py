@@ -14,6 +14,7 @@ from v2c_translator.evaluation import (
     COCO_METRICS,
     coco_scores,
     command_accuracy,
+    commonest_spellings,
     confusions_table,
     examples_table,
     model_label,
@@ -118,6 +119,8 @@ def test_task_accuracy_and_naming_ceiling() -> None:
     assert naming_ceiling(refs, refs) == pytest.approx(3 / 4)  # the milk's tie goes to "milk"
     with pytest.raises(ValueError, match="at least one"):
         naming_ceiling(train, [])
+    assert commonest_spellings(train) == ["righthand take milk box"] * 3 + ["lefthand take cup", "lefthand take bowl"]
+    assert commonest_spellings(["lefthand open cabinet", "garbage"]) == ["lefthand open cabinet", "garbage"]
 
 
 def test_tables() -> None:

@@ -144,6 +144,41 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     assert "corrupt" in err and err.count("\n") == 1
 
 
+def test_commonest_spelling_trains_on_each_tasks_commonest_spelling_and_scores_the_real_ones(
+    tmp_path_factory, frames_corpus, tmp_path, monkeypatch, capsys
+) -> None:
+    monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
+    commands = ["righthand take milk box", "righthand take milk box", "righthand take milk", "lefthand take cup"]
+
+    def frame(i: int, j: int) -> np.ndarray:
+        img = np.zeros((40, 56, 3), np.uint8)
+        img[..., i % 3] = 60 + 40 * i
+        img[:, 8 * j : 8 * j + 8] = 255
+        return img
+
+    root = frames_corpus(tmp_path_factory.mktemp("milk_v2c"), commands, "m", 6, frame)
+    real_fit, seen = train.fit, []
+
+    def fit_recording_its_targets(*args, **kwargs):
+        seen.append(list(args[2].commands))  # the training FeatureSet
+        return real_fit(*args, **kwargs)
+
+    monkeypatch.setattr(train, "fit", fit_recording_its_targets)
+    args = ["--dataset", str(root), "--out", str(tmp_path / "run"), "--arch", "attention", "--rnn", "gru",
+            "--n-frames", "4", "--hidden", "32", "--embed", "16", "--lr", "0.02", "--batch-size", "2",
+            "--max-epochs", "15", "--patience", "15", "--seed", "7", "--threads", "2", "--quiet",
+            "--commonest-spelling", "true"]  # fmt: skip
+    assert train.main(args) == 0
+    capsys.readouterr()
+    assert seen == [["righthand take milk box"] * 3 + ["lefthand take cup"]]
+    config = json.loads((tmp_path / "run" / "config.json").read_text())
+    assert config["train"]["commonest_spelling"] is True
+    test = json.loads((tmp_path / "run" / "metrics.json").read_text())["test"]
+    # scored against the real commands: the third clip, read as the milk box spelt the common way, is
+    # the right task but not the reference's spelling
+    assert test["task_acc"] == 1.0 and test["exact_match"] == 0.75
+
+
 def test_v2c_train_bad_config_is_a_one_line_error(tmp_path, capsys) -> None:
     assert train.main(["--out", str(tmp_path / "x"), "--quiet"]) == 2
     assert "need at least --dataset and --out" in capsys.readouterr().err

@@ -129,6 +129,14 @@ def naming_table(commands: Iterable[str]) -> dict[Hashable, str]:
     return {task: min(c, key=lambda text: (-c[text], text)) for task, c in counts.items()}
 
 
+def commonest_spellings(commands: Sequence[str]) -> list[str]:
+    """``commands`` each respelt the way ``commands`` most often spell its task (:func:`naming_table`):
+    ``righthand take milk`` becomes ``righthand take milk box`` where that spelling is the commoner.
+    Commands that are no SIM-V2C task (:func:`task_of`) stay as they are."""
+    table = naming_table(commands)
+    return [table[task_of(c)] for c in commands]
+
+
 def naming_ceiling(train_commands: Iterable[str], refs: Sequence[str]) -> float:
     """The exact match (fraction) of a model that recognises every clip's task and spells it as
     ``train_commands`` most often do (:func:`naming_table`): about the best a model trained on them

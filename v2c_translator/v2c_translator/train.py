@@ -49,6 +49,13 @@ class TrainConfig:
         n_frames: frames per clip.
         hidden, embed, dropout, hand_dropout, center, proj, duration: see :class:`~v2c_translator.models.ModelConfig`
             (its ``cells`` come from the extractor: grid cells, plus the hand window, never centred).
+        commonest_spelling: train on each training command respelt the way the training split
+            most often spells its task (:func:`~v2c_translator.evaluation.commonest_spellings`).
+            SIM-V2C, like IIT-V2C, names one video several ways (``take milk`` / ``take milk
+            box``), the spelling drawn apart from what the video shows; learning it is learning
+            noise, and exact match is highest for the commonest spelling. Validation (model
+            selection) and test are scored against the real commands; the vocabulary is built
+            from them too. A command that is no SIM-V2C task is left as it is.
         lr: Adam learning rate. batch_size: clips per step.
         lr_schedule: ``"constant"`` (the paper's), or ``"cosine"``: the rate falls along a half
             cosine from ``lr`` to zero at the last step of ``max_epochs`` (see
@@ -78,6 +85,7 @@ class TrainConfig:
     center: bool = False
     proj: int = 0
     duration: bool = False
+    commonest_spelling: bool = False
     lr: float = 1e-4
     lr_schedule: str = "constant"
     batch_size: int = 16
@@ -313,6 +321,11 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
     sources |= {test_key(t): split_source(cfg.dataset, t) for t in cfg.test_splits}
     splits = {k: cache_split(root, s, ext, cfg.n_frames, progress=progress) for k, (root, s) in sources.items()}
     vocab = Vocabulary.build(splits[cfg.train_split].commands)
+    if cfg.commonest_spelling:
+        from v2c_translator.evaluation import commonest_spellings
+
+        train_set = splits[cfg.train_split]
+        splits[cfg.train_split] = dataclasses.replace(train_set, commands=commonest_spellings(train_set.commands))
     model_cfg = ModelConfig(
         vocab_size=len(vocab), arch=cfg.arch, rnn=cfg.rnn, feature_dim=EXTRACTORS[cfg.extractor].dim, hidden=cfg.hidden,
         embed=cfg.embed, n_frames=cfg.n_frames, max_words=cfg.max_words, dropout=cfg.dropout, center=cfg.center,
