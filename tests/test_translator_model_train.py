@@ -17,17 +17,18 @@ from v2c_translator.schedule import LR_SCHEDULES
 COMMANDS = ["righthand take cup", "lefthand open fridge", "bothhand carry pan", "garbage"]
 
 
+def coloured_frame(i: int, j: int) -> np.ndarray:
+    """Frame ``j`` of video ``i``: a colour of its own with a white band that moves frame by frame."""
+    img = np.zeros((40, 56, 3), np.uint8)
+    img[..., i % 3] = 60 + 40 * i
+    img[:, 8 * j : 8 * j + 8] = 255
+    return img
+
+
 @pytest.fixture(scope="module")
 def tiny_dataset(tmp_path_factory, frames_corpus):
     """4 videos (frames folders) of 6 frames, each a distinct colour; the same clips in train/val/test."""
-
-    def frame(i: int, j: int) -> np.ndarray:
-        img = np.zeros((40, 56, 3), np.uint8)
-        img[..., i % 3] = 60 + 40 * i
-        img[:, 8 * j : 8 * j + 8] = 255
-        return img
-
-    return frames_corpus(tmp_path_factory.mktemp("tiny_v2c"), COMMANDS, "t", 6, frame)
+    return frames_corpus(tmp_path_factory.mktemp("tiny_v2c"), COMMANDS, "t", 6, coloured_frame)
 
 
 def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, monkeypatch, capsys) -> None:
@@ -149,14 +150,7 @@ def test_commonest_spelling_trains_on_each_tasks_commonest_spelling_and_scores_t
 ) -> None:
     monkeypatch.setenv("V2C_DATA", str(tmp_path / "cache"))
     commands = ["righthand take milk box", "righthand take milk box", "righthand take milk", "lefthand take cup"]
-
-    def frame(i: int, j: int) -> np.ndarray:
-        img = np.zeros((40, 56, 3), np.uint8)
-        img[..., i % 3] = 60 + 40 * i
-        img[:, 8 * j : 8 * j + 8] = 255
-        return img
-
-    root = frames_corpus(tmp_path_factory.mktemp("milk_v2c"), commands, "m", 6, frame)
+    root = frames_corpus(tmp_path_factory.mktemp("milk_v2c"), commands, "m", 6, coloured_frame)
     real_fit, seen = train.fit, []
 
     def fit_recording_its_targets(*args, **kwargs):

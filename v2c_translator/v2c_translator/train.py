@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import shutil
 import sys
 import time
@@ -189,7 +190,7 @@ def fit(
     seed_everything(seed)
     model = Captioner(model_cfg)
     opt = torch.optim.Adam(model.parameters(), lr=lr, fused=True)
-    sched = scheduler(opt, lr_schedule, max_epochs * -(-len(train.clip_ids) // batch_size))
+    sched = scheduler(opt, lr_schedule, max_epochs * math.ceil(len(train.clip_ids) / batch_size))
     gen = torch.Generator().manual_seed(seed)
     feats, masks = torch.from_numpy(train.features), torch.from_numpy(train.masks)
     lengths = None if train.lengths is None else torch.from_numpy(train.lengths)
