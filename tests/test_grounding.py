@@ -91,10 +91,12 @@ def test_constrained_beam_keeps_the_words_before_and_scores_with_the_model(untra
         assert untrained.ground(f, m, sure, {"cup"}, cfg) is sure  # it names what the robot sees
 
 
-def test_the_committed_model_grounds_a_fixture_clip_unless_told_not_to() -> None:
-    """The committed model reads the fixture bag's cut_5 clip as *lefthand reach kettle*; for a robot
-    that sees no kettle the command names what it sees, and the decoder's own command is kept as
-    ``ungrounded``; without objects, or with grounding off, the command is the decoder's."""
+def test_the_committed_model_grounds_a_fixture_clip_when_the_seen_reading_is_probable_enough() -> None:
+    """The committed model reads the fixture bag's cut_5 clip (a reach for the spoon) as naming an
+    object the robot below does not see (*kettle*, tests/fixtures/translator_clips.json). The
+    grounded alternative keeps the words before that object, names only seen objects, and replaces
+    the decoder's command exactly when its probability is at least ``min_ratio`` of the decoder's;
+    without objects, or with grounding off, the command is the decoder's."""
     from v2c_translator.bag import read_clips
 
     fixtures = Path(__file__).resolve().parent / "fixtures"
@@ -102,10 +104,16 @@ def test_the_committed_model_grounds_a_fixture_clip_unless_told_not_to() -> None
     tr = Translator.load(Path(__file__).resolve().parents[1] / "models" / "translator")
     seen = {"spoon", "spatula", "bowl", "orange", "table"}
     plain = tr.translate_frames(frames)
-    assert unseen(plain.text, seen) is not None, plain  # the kettle (tests/fixtures/translator_clips.json)
-    grounded = tr.translate_frames(frames, seen=seen)
-    assert grounded.ungrounded == plain.text and grounded.text != plain.text
-    assert unseen(grounded.text, seen) is None and grounded.text.startswith("lefthand reach ")
+    found = unseen(plain.text, seen)
+    assert found is not None, plain
+    kept_words, _ = found
+    anything = tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(min_ratio=1e-12))
+    assert anything.ungrounded == plain.text and anything.text != plain.text
+    assert unseen(anything.text, seen) is None and anything.text.startswith(" ".join(kept_words) + " ")
+    ratio = anything.confidence / plain.confidence
+    assert 0.0 < ratio < 1.0
+    assert tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(min_ratio=ratio * 0.9)) == anything
+    assert tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(min_ratio=min(ratio * 1.1, 1.0))) == plain
     assert tr.translate_frames(frames, seen=None) == plain
     assert tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(enabled=False)) == plain
 
