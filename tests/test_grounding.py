@@ -107,12 +107,12 @@ def test_the_committed_model_grounds_a_fixture_clip_when_the_seen_reading_is_pro
     found = unseen(plain.text, seen)
     assert found is not None, plain
     kept_words, _ = found
-    anything = tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(min_ratio=1e-12))
-    assert anything.ungrounded == plain.text and anything.text != plain.text
-    assert unseen(anything.text, seen) is None and anything.text.startswith(" ".join(kept_words) + " ")
-    ratio = anything.confidence / plain.confidence
+    grounded = tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(min_ratio=1e-12))
+    assert grounded.ungrounded == plain.text and grounded.text != plain.text
+    assert unseen(grounded.text, seen) is None and grounded.text.startswith(" ".join(kept_words) + " ")
+    ratio = grounded.confidence / plain.confidence
     assert 0.0 < ratio < 1.0
-    assert tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(min_ratio=ratio * 0.9)) == anything
+    assert tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(min_ratio=ratio * 0.9)) == grounded
     assert tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(min_ratio=min(ratio * 1.1, 1.0))) == plain
     assert tr.translate_frames(frames, seen=None) == plain
     assert tr.translate_frames(frames, seen=seen, grounding=GroundingConfig(enabled=False)) == plain
