@@ -44,6 +44,32 @@ def test_the_grammar_spells_only_commands_naming_seen_objects() -> None:
     assert GroundedGrammar({"knife"}, words).empty  # no seen object has a name the vocabulary spells
 
 
+def test_a_target_names_another_seen_object_than_the_object() -> None:
+    """The executor never acts on an object into itself: a target that can only name the object
+    names nothing seen, and the grammar spells no such target (nor a ``to`` with none left)."""
+    assert unseen("lefthand transfer fruit to fruit", {"orange", "bowl"}) == (
+        ("lefthand", "transfer", "fruit", "to"),
+        "fruit",
+    )
+    assert unseen("lefthand transfer orange to fruit", {"orange", "bowl"}) == (
+        ("lefthand", "transfer", "orange", "to"),
+        "fruit",
+    )
+    assert unseen("lefthand transfer fruit to fruit", {"orange", "apple"}) is None  # two fruits
+    assert unseen("lefthand transfer orange to fruit", {"orange", "apple"}) is None
+    words = {"lefthand", "transfer", "to", "fruit", "orange", "bowl"}
+    g = GroundedGrammar({"orange", "bowl"}, words)
+    assert g.next_words(["lefthand", "transfer", "fruit", "to"]) == {"bowl"}
+    assert g.accepts("lefthand transfer orange to bowl") and not g.accepts("lefthand transfer fruit to orange")
+    assert g.next_words(["lefthand", "transfer", "bowl"]) == {"to"}  # to the orange (as fruit or orange)
+    alone = GroundedGrammar({"orange"}, words)
+    assert (
+        alone.may_end(["lefthand", "transfer", "fruit"])
+        and alone.next_words(["lefthand", "transfer", "fruit"]) == set()
+    )
+    assert GroundedGrammar({"orange", "apple"}, words).accepts("lefthand transfer fruit to fruit")
+
+
 def test_grounding_config_rejects_nonsense() -> None:
     with pytest.raises(ValueError, match="beam"):
         GroundingConfig(beam=0)
@@ -89,6 +115,11 @@ def test_constrained_beam_keeps_the_words_before_and_scores_with_the_model(untra
     with torch.no_grad():
         assert untrained.ground(f, m, sure, {"milk box"}, GroundingConfig(min_ratio=1.0)) is sure
         assert untrained.ground(f, m, sure, {"cup"}, cfg) is sure  # it names what the robot sees
+        # a target that can only be the object itself is grounded among the other seen objects
+        itself = Translation("lefthand transfer fruit to fruit", 1e-30, "lefthand transfer fruit to fruit".split())
+        g = untrained.ground(f, m, itself, {"orange", "bowl"}, cfg)
+        assert g.ungrounded == itself.text and g.text.startswith("lefthand transfer fruit to bowl"), g
+        assert untrained.ground(f, m, itself, {"orange"}, cfg) is itself  # nothing else to name: refused later
 
 
 def test_the_committed_model_grounds_a_fixture_clip_when_the_seen_reading_is_probable_enough() -> None:

@@ -218,6 +218,8 @@ def test_unreachable_target_fails_and_the_robot_stands_still(robot: KinematicMod
         ("bothhand pour milk to cup", "one-hand"),
         ("righthand take knife", "no knife seen"),
         ("Righthand take cup", "invalid character"),
+        ("righthand transfer fruit to fruit", "no fruit seen besides the orange (looked for apple, lemon)"),
+        ("righthand carry orange to orange", "the orange can only be the orange itself"),
     ],
 )
 def test_refused_commands_do_not_move_the_robot(robot: KinematicModel, command: str, reason: str) -> None:
@@ -231,6 +233,26 @@ def test_refused_commands_do_not_move_the_robot(robot: KinematicModel, command: 
     assert status.state == "refused" and status.result == "refused"
     assert reason in status.reason or (reason == "cannot" and status.reason), status.reason
     np.testing.assert_array_equal(plant.configuration(), q)
+
+
+def test_the_target_is_another_object_than_the_object(robot: KinematicModel) -> None:
+    """``transfer fruit to fruit`` with an orange and an apple seen moves one onto the other:
+    the nearer fruit to the right shoulder is the object, the other one the target, unless the
+    target words name the nearer one."""
+    apple = detected("apple", (0.45, -0.15), (0.075, 0.075, 0.075), 9, "grasp")
+    plant = KinematicPlant(robot)
+    ex = Executor(robot, plant, CONFIG)
+    objects = [apple, *(o for o in kitchen() if o.name == "orange")]
+    ex.set_objects(objects)
+    assert ex.submit("righthand transfer fruit to fruit").state == "idle"
+    ex.tick()
+    assert ex.status.state == "running", ex.status
+    assert (ex.status.object, ex.status.target) == ("apple", "orange"), ex.status
+    ex = Executor(robot, KinematicPlant(robot), CONFIG)  # the target words name the nearer fruit
+    ex.set_objects(objects)
+    assert ex.submit("righthand transfer fruit to apple").state == "idle"
+    ex.tick()
+    assert (ex.status.state, ex.status.object, ex.status.target) == ("running", "orange", "apple"), ex.status
 
 
 def test_far_object_is_refused_before_moving(robot: KinematicModel) -> None:

@@ -236,11 +236,25 @@ class Executor:
         return status
 
     def _ground(self, plan: CommandPlan) -> tuple[str, str | None]:
-        """(object name, target name) seen by perception and within reach, else :class:`Refusal`."""
-        obj = self._seen(plan.objects, plan.command.object_name, plan.sides)
+        """(object name, target name) seen by perception and within reach, else :class:`Refusal`.
+        The target is never the object itself: ``transfer fruit to fruit`` moves one fruit to
+        another, and is refused when only one fruit is seen; ``transfer fruit to apple`` with an
+        apple and an orange seen moves the orange."""
+        names = plan.objects
+        if plan.command.target:
+            present = set(self.objects) | self._held()
+            only = set(plan.targets) & present
+            if len(only) == 1 and (set(names) & present) - only:  # the target words name one seen object
+                names = tuple(n for n in names if n not in only)
+        obj = self._seen(names, plan.command.object_name, plan.sides)
         target_words = plan.command.target_name or "container"
-        target = self._seen(plan.targets, target_words, plan.sides) if plan.targets else None
-        held = {h.name for h in self.view.held.values()}
+        target = None
+        if plan.targets:
+            others = tuple(n for n in plan.targets if n != obj)
+            if not others:
+                raise Refusal(f"the {target_words} can only be the {obj} itself, the object of the command")
+            target = self._seen(others, target_words, plan.sides, besides=obj)
+        held = self._held()
         for name in (obj, target):
             if name is None or name == "table" or name in held:  # what a hand holds is within reach
                 continue
@@ -252,16 +266,23 @@ class Executor:
                     )
         return obj, target
 
-    def _seen(self, names: tuple[str, ...], words: str, sides: tuple[str, ...]) -> str:
-        """The object the words mean: one a hand holds; else the seen object named exactly by
-        the words (``cup``: the cup, though a mug answers to it too); else, among those the words
-        may mean, the nearest to the acting shoulder."""
+    def _held(self) -> set[str]:
+        """Names of the objects the hands hold."""
+        return {h.name for h in self.view.held.values()}
+
+    def _seen(self, names: tuple[str, ...], words: str, sides: tuple[str, ...], besides: str = "") -> str:
+        """The object the words mean, among the catalog ``names``: one a hand holds; else the seen
+        object named exactly by the words (``cup``: the cup, though a mug answers to it too); else,
+        among those the words may mean, the nearest to the acting shoulder. ``besides`` names the
+        command's object when ``names`` are its target's (it is left out of them already)."""
         held = [h.name for h in self.view.held.values() if h.name in names]
         if held:
             return held[0]
         seen = [n for n in names if n in self.objects]
         if not seen:
-            raise Refusal(f"no {words} seen" + (f" (looked for {', '.join(names)})" if len(names) > 1 else ""))
+            other = f" besides the {besides}" if besides else ""
+            looked = f" (looked for {', '.join(names)})" if len(names) > 1 else ""
+            raise Refusal(f"no {words} seen{other}{looked}")
         if words in seen:
             return words
         hand = self._shoulder(sides[0])

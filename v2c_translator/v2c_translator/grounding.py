@@ -54,12 +54,22 @@ DEFAULT_GROUNDING = GroundingConfig()
 """The defaults (the translator node's and ``v2c-eval watch-and-act``'s)."""
 
 
+def distinct_pair(obj: Sequence[str], target: Sequence[str], seen: Collection[str]) -> bool:
+    """True when object words ``obj`` and target words ``target`` can name two different seen
+    objects, as the executor needs (the target is never the object itself: ``transfer fruit to
+    fruit`` needs two fruits seen, ``transfer orange to fruit`` a fruit besides the orange)."""
+    objs = set(objects_named(tuple(obj))) & set(seen)
+    targets = set(objects_named(tuple(target))) & set(seen)
+    return bool(objs) and bool(targets) and (len(objs | targets) > 1)
+
+
 def unseen(text: str, seen: Collection[str]) -> tuple[tuple[str, ...], str] | None:
     """Where command ``text`` first names none of the ``seen`` objects (catalog names): the words
     before that phrase (its hand and verb, and its object and ``to`` when it is the target) and
     the phrase, e.g. ``(("lefthand", "transfer", "fruit", "to"), "bowl")``; ``None`` when every
     object and target phrase names a seen object, and for texts with nothing to ground (labels,
-    text that does not parse)."""
+    text that does not parse). A target names nothing seen when it can only name the object
+    itself (:func:`distinct_pair`)."""
     try:
         command = parse(text)
     except CommandParseError:
@@ -67,9 +77,10 @@ def unseen(text: str, seen: Collection[str]) -> tuple[tuple[str, ...], str] | No
     if not command.actionable:
         return None
     head = (command.hand, command.verb)
-    for before, words in ((head, command.object), ((*head, *command.object, TARGET_MARKER), command.target)):
-        if words and not set(objects_named(words)) & set(seen):
-            return before, " ".join(words)  # type: ignore[return-value]
+    if not set(objects_named(command.object)) & set(seen):
+        return head, command.object_name  # type: ignore[return-value]
+    if command.target and not distinct_pair(command.object, command.target, seen):
+        return (*head, *command.object, TARGET_MARKER), " ".join(command.target)  # type: ignore[return-value]
     return None
 
 
@@ -79,10 +90,12 @@ class GroundedGrammar:
     take (:meth:`next_words`) and whether it may end (:meth:`may_end`).
 
     The object and target phrases are the seen objects' command names (``milk box`` and ``milk``
-    for a seen milk box; ``table`` when the table is seen) whose words are all in ``words``.
+    for a seen milk box; ``table`` when the table is seen) whose words are all in ``words``; a
+    target phrase must name a seen object besides the object's (:func:`distinct_pair`).
     """
 
     def __init__(self, seen: Collection[str], words: Collection[str]):
+        self.seen = frozenset(seen)
         vocab = set(words)
         self.hands = tuple(h for h in HANDS if h in vocab)
         self.verbs = tuple(sorted(v for v in VERBS if v in vocab))
@@ -100,10 +113,12 @@ class GroundedGrammar:
         """True when no command can be made (no seen object has a name the vocabulary spells)."""
         return not (self.hands and self.verbs and self.phrases)
 
-    def _phrase_state(self, words: Sequence[str]) -> tuple[set[str], bool]:
-        """After ``words`` of a phrase: the words that may follow, and whether a phrase ends here."""
+    def _phrase_state(self, words: Sequence[str], after: Sequence[str] = ()) -> tuple[set[str], bool]:
+        """After ``words`` of a phrase: the words that may follow, and whether a phrase ends here;
+        ``after``: the object phrase when this one is the target."""
         n = len(words)
-        starts = [p for p in self.phrases if p[:n] == tuple(words)]
+        phrases = self.phrases if not after else [p for p in self.phrases if distinct_pair(after, p, self.seen)]
+        starts = [p for p in phrases if p[:n] == tuple(words)]
         return {p[n] for p in starts if len(p) > n}, any(len(p) == n for p in starts)
 
     def _state(self, prefix: Sequence[str]) -> tuple[set[str], bool]:
@@ -118,9 +133,10 @@ class GroundedGrammar:
             k = rest.index(TARGET_MARKER)
             if not self._phrase_state(rest[:k])[1]:  # "to" must follow a whole object phrase
                 return set(), False
-            return self._phrase_state(rest[k + 1 :])
+            return self._phrase_state(rest[k + 1 :], after=rest[:k])
         nxt, ends = self._phrase_state(rest)
-        return (nxt | {TARGET_MARKER} if ends and self.has_target else nxt), ends
+        to = ends and self.has_target and any(distinct_pair(rest, p, self.seen) for p in self.phrases)
+        return (nxt | {TARGET_MARKER} if to else nxt), ends
 
     def next_words(self, prefix: Sequence[str]) -> set[str]:
         """Words that may follow ``prefix`` (empty when the prefix is not a start of a command here)."""
