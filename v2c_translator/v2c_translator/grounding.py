@@ -58,9 +58,13 @@ def distinct_pair(obj: Sequence[str], target: Sequence[str], seen: Collection[st
     """True when object words ``obj`` and target words ``target`` can name two different seen
     objects, as the executor needs (the target is never the object itself: ``transfer fruit to
     fruit`` needs two fruits seen, ``transfer orange to fruit`` a fruit besides the orange)."""
-    objs = set(objects_named(tuple(obj))) & set(seen)
-    targets = set(objects_named(tuple(target))) & set(seen)
-    return bool(objs) and bool(targets) and (len(objs | targets) > 1)
+    seen = set(seen)
+    return _differ(set(objects_named(tuple(obj))) & seen, set(objects_named(tuple(target))) & seen)
+
+
+def _differ(objs: set[str], targets: set[str]) -> bool:
+    """True when one of ``objs`` and a different one of ``targets`` can be picked."""
+    return bool(objs) and bool(targets) and len(objs | targets) > 1
 
 
 def unseen(text: str, seen: Collection[str]) -> tuple[tuple[str, ...], str] | None:
@@ -95,7 +99,6 @@ class GroundedGrammar:
     """
 
     def __init__(self, seen: Collection[str], words: Collection[str]):
-        self.seen = frozenset(seen)
         vocab = set(words)
         self.hands = tuple(h for h in HANDS if h in vocab)
         self.verbs = tuple(sorted(v for v in VERBS if v in vocab))
@@ -107,17 +110,18 @@ class GroundedGrammar:
             )
         )
         self.has_target = TARGET_MARKER in vocab
+        named = {p: set(objects_named(p)) & set(seen) for p in self.phrases}
+        self.targets_after = {p: [q for q in self.phrases if _differ(named[p], named[q])] for p in self.phrases}
+        """Object phrase → the target phrases that may follow it (:func:`distinct_pair`)."""
 
     @property
     def empty(self) -> bool:
         """True when no command can be made (no seen object has a name the vocabulary spells)."""
         return not (self.hands and self.verbs and self.phrases)
 
-    def _phrase_state(self, words: Sequence[str], after: Sequence[str] = ()) -> tuple[set[str], bool]:
-        """After ``words`` of a phrase: the words that may follow, and whether a phrase ends here;
-        ``after``: the object phrase when this one is the target."""
+    def _phrase_state(self, words: Sequence[str], phrases: Sequence[tuple[str, ...]]) -> tuple[set[str], bool]:
+        """After ``words`` of one of ``phrases``: the words that may follow, and whether a phrase ends here."""
         n = len(words)
-        phrases = self.phrases if not after else [p for p in self.phrases if distinct_pair(after, p, self.seen)]
         starts = [p for p in phrases if p[:n] == tuple(words)]
         return {p[n] for p in starts if len(p) > n}, any(len(p) == n for p in starts)
 
@@ -131,11 +135,12 @@ class GroundedGrammar:
         rest = list(prefix[2:])
         if TARGET_MARKER in rest:
             k = rest.index(TARGET_MARKER)
-            if not self._phrase_state(rest[:k])[1]:  # "to" must follow a whole object phrase
+            obj = tuple(rest[:k])
+            if obj not in self.targets_after:  # "to" must follow a whole object phrase
                 return set(), False
-            return self._phrase_state(rest[k + 1 :], after=rest[:k])
-        nxt, ends = self._phrase_state(rest)
-        to = ends and self.has_target and any(distinct_pair(rest, p, self.seen) for p in self.phrases)
+            return self._phrase_state(rest[k + 1 :], self.targets_after[obj])
+        nxt, ends = self._phrase_state(rest, self.phrases)
+        to = ends and self.has_target and bool(self.targets_after[tuple(rest)])
         return (nxt | {TARGET_MARKER} if to else nxt), ends
 
     def next_words(self, prefix: Sequence[str]) -> set[str]:

@@ -470,8 +470,10 @@ class Translator:
         constrained by :class:`~v2c_translator.grounding.GroundedGrammar`), unless there is none
         at least ``grounding.min_ratio`` as probable: then ``first``."""
         where = unseen(first.text, seen)
+        if where is None:
+            return first
         grammar = GroundedGrammar(seen, self.vocab.words)
-        if where is None or grammar.empty:
+        if grammar.empty:
             return first
         keep = where[0]
         vocab = self.vocab
