@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 
-from v2c_translator.grounding import GroundedGrammar, GroundingConfig, unseen
+from v2c_translator.grounding import GroundedGrammar, GroundingConfig, is_container, unseen
 from v2c_translator.inference import Translation, Translator
 from v2c_translator.models import BOS_ID, EOC_ID, beam_decode
 
@@ -70,6 +70,25 @@ def test_a_target_names_another_seen_object_than_the_object() -> None:
     assert GroundedGrammar({"orange", "apple"}, words).accepts("lefthand transfer fruit to fruit")
 
 
+def test_a_repaired_target_is_a_seen_container_when_there_is_one() -> None:
+    """The real language's targets are containers (565 of 590): with one besides the object seen,
+    the grammar spells no other target; with none, any other seen object may be the target."""
+    assert is_container("pan") and is_container("cup") and not is_container("orange")
+    assert not is_container("table") and not is_container("cereal box")  # no model: not a container
+    words = {"lefthand", "transfer", "to", "fruit", "orange", "apple", "pan", "bowl"}
+    after = ["lefthand", "transfer", "fruit", "to"]
+    assert GroundedGrammar({"orange", "apple", "pan"}, words).next_words(after) == {"pan"}
+    assert GroundedGrammar({"orange", "apple"}, words).next_words(after) == {"fruit", "orange", "apple"}
+    both = GroundedGrammar({"orange", "apple", "pan", "bowl"}, words)
+    assert both.next_words(["lefthand", "transfer", "orange", "to"]) == {"pan", "bowl"}
+    # the object is the only container: the target is another seen object
+    assert both.next_words(["lefthand", "transfer", "bowl", "to"]) == {"pan"}
+    assert GroundedGrammar({"orange", "bowl"}, words).next_words(["lefthand", "transfer", "bowl", "to"]) == {
+        "fruit",
+        "orange",
+    }
+
+
 def test_grounding_config_rejects_nonsense() -> None:
     with pytest.raises(ValueError, match="beam"):
         GroundingConfig(beam=0)
@@ -120,6 +139,10 @@ def test_constrained_beam_keeps_the_words_before_and_scores_with_the_model(untra
         g = untrained.ground(f, m, itself, {"orange", "bowl"}, cfg)
         assert g.ungrounded == itself.text and g.text.startswith("lefthand transfer fruit to bowl"), g
         assert untrained.ground(f, m, itself, {"orange"}, cfg) is itself  # nothing else to name: refused later
+        # with a container seen, the target is the container, not the other fruit (seed 7,000,039)
+        bowl = Translation("lefthand transfer fruit to bowl", 1e-30, "lefthand transfer fruit to bowl".split())
+        g = untrained.ground(f, m, bowl, {"orange", "apple", "pan"}, cfg)
+        assert g.text.startswith("lefthand transfer fruit to pan"), g
 
 
 def test_the_committed_model_grounds_a_fixture_clip_when_the_seen_reading_is_probable_enough() -> None:

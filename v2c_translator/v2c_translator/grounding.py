@@ -13,7 +13,11 @@ a guess). Commands that name no object (labels such as ``garbage``) are never re
 
 Only the words that name nothing seen change: letting the hand and verb change too (the most
 probable grounded command overall) turned ``lefthand transfer fruit to bowl`` into ``lefthand
-reach fruit`` where a pan stood (watch-and-act seed 7,000,039).
+reach fruit`` where a pan stood (watch-and-act seed 7,000,039). A repaired target is a container
+(a catalog object with an opening: cup, bowl, pan, plate, ...) whenever one besides the object is
+seen: 565 of the 590 targets in the real IIT-V2C annotations name one, and every SIM-V2C target
+does; left free, the model turned the same clip's ``to bowl`` into ``to fruit`` where an apple, an
+orange and a pan stood.
 
 Pure: no ROS, no torch. The word → object mapping is the executor's
 (:func:`robot_description.catalog.objects_named`).
@@ -24,7 +28,7 @@ from __future__ import annotations
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
-from robot_description.catalog import OBJECTS_BY_COMMAND_NAME, objects_named
+from robot_description.catalog import CATALOG, OBJECTS_BY_COMMAND_NAME, objects_named
 from v2c_common.language import HANDS, TARGET_MARKER, VERBS, CommandParseError, parse
 
 
@@ -67,6 +71,13 @@ def _differ(objs: set[str], targets: set[str]) -> bool:
     return bool(objs) and bool(targets) and len(objs | targets) > 1
 
 
+def is_container(name: str) -> bool:
+    """True when catalog object ``name`` is a container: it has an opening to pour or put things
+    into or onto (cup, bowl, pan, plate, kettle; not the table, a board or a tray)."""
+    spec = CATALOG.get(name)
+    return spec is not None and spec.opening > 0
+
+
 def unseen(text: str, seen: Collection[str]) -> tuple[tuple[str, ...], str] | None:
     """Where command ``text`` first names none of the ``seen`` objects (catalog names): the words
     before that phrase (its hand and verb, and its object and ``to`` when it is the target) and
@@ -95,7 +106,8 @@ class GroundedGrammar:
 
     The object and target phrases are the seen objects' command names (``milk box`` and ``milk``
     for a seen milk box; ``table`` when the table is seen) whose words are all in ``words``; a
-    target phrase must name a seen object besides the object's (:func:`distinct_pair`).
+    target phrase must name a seen object besides the object's (:func:`distinct_pair`), and a seen
+    container (:func:`is_container`) when one besides the object is seen.
     """
 
     def __init__(self, seen: Collection[str], words: Collection[str]):
@@ -111,8 +123,13 @@ class GroundedGrammar:
         )
         self.has_target = TARGET_MARKER in vocab
         named = {p: set(objects_named(p)) & set(seen) for p in self.phrases}
-        self.targets_after = {p: [q for q in self.phrases if _differ(named[p], named[q])] for p in self.phrases}
-        """Object phrase → the target phrases that may follow it (:func:`distinct_pair`)."""
+        self.targets_after: dict[tuple[str, ...], list[tuple[str, ...]]] = {}
+        """Object phrase → the target phrases that may follow it: those naming another seen object
+        (:func:`distinct_pair`), only the containers among them when there are any."""
+        for p in self.phrases:
+            others = [q for q in self.phrases if _differ(named[p], named[q])]
+            containers = [q for q in others if _differ(named[p], {o for o in named[q] if is_container(o)})]
+            self.targets_after[p] = containers or others
 
     @property
     def empty(self) -> bool:
