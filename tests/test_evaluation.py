@@ -23,6 +23,7 @@ from v2c_translator.evaluation import (
     results_table,
     score,
     slot_confusions,
+    spelling_table,
     task_of,
 )
 
@@ -121,6 +122,8 @@ def test_task_accuracy_and_naming_ceiling() -> None:
         naming_ceiling(train, [])
     assert commonest_spellings(train) == ["righthand take milk box"] * 3 + ["lefthand take cup", "lefthand take bowl"]
     assert commonest_spellings(["lefthand open cabinet", "garbage"]) == ["lefthand open cabinet", "garbage"]
+    assert spelling_table(train) == {"righthand take milk": "righthand take milk box"}  # only what changes
+    assert spelling_table(["lefthand open cabinet", "garbage"]) == {}
 
 
 def test_tables() -> None:

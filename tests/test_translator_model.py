@@ -196,6 +196,44 @@ def test_model_folder_errors_are_clear(tmp_path) -> None:
     assert "\n" not in str(err.value)
 
 
+def test_the_translator_spells_its_commands_as_its_folders_spelling_table_says(tmp_path) -> None:
+    """``spellings.json`` respells a decoded command (its probability stays the decoder's own
+    spelling's); an ensemble folder keeps its first member's table; a malformed table, or one
+    that respells into words the vocabulary lacks, is refused clearly."""
+    import json
+
+    from v2c_translator.inference import SPELLINGS, save_ensemble, save_spellings
+
+    d = tmp_path / "u"
+    tr = Translator.create_untrained(d, rnn="gru", hidden=32)
+    clip = np.random.default_rng(0).random((12, FEATURE_DIM), dtype=np.float32)
+    own = tr.translate_features(clip)
+    assert tr.spellings == {} and not (d / SPELLINGS).exists()
+    (d / SPELLINGS).write_text(json.dumps({"respell": {own.text: "righthand take milk box"}}))
+    spelt = Translator.load(d).translate_features(clip)
+    assert spelt.text == "righthand take milk box" and spelt.tokens == ["righthand", "take", "milk", "box"]
+    assert spelt.confidence == own.confidence
+    save_ensemble(tmp_path / "ens", [d])
+    assert Translator.load(tmp_path / "ens").translate_features(clip).text == "righthand take milk box"
+    milk = ["righthand take milk box", "righthand take milk", "righthand take milk box"]
+    coffee = ["righthand take kettle", "righthand take coffee", "righthand take coffee"]  # the robot says kettle
+    from v2c_translator.evaluation import spelling_table
+
+    assert spelling_table(milk + coffee)["righthand take kettle"] == "righthand take coffee"  # left out below
+    path = save_spellings(d, milk + coffee, "t train")
+    assert json.loads(path.read_text()) == {
+        "source": "t train",
+        "commands": 6,
+        "respell": {"righthand take milk": "righthand take milk box"},
+    }
+    (d / SPELLINGS).write_text("{not json")
+    with pytest.raises(ModelLoadError, match="malformed spelling table"):
+        Translator.load(d)
+    (d / SPELLINGS).write_text(json.dumps({"respell": {own.text: "righthand take unicorn"}}))
+    with pytest.raises(ModelLoadError, match="words the vocabulary lacks"):
+        Translator.load(d)
+
+
 def test_translate_features_samples_and_pads_like_training(tmp_path) -> None:
     tr = Translator.create_untrained(tmp_path / "u", rnn="gru", hidden=32)
     assert (tr.n_frames, tr.feature_dim) == (30, FEATURE_DIM)

@@ -40,7 +40,9 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     out = capsys.readouterr().out
     assert "test: BLEU_4" in out and "run folder" in out
     run = tmp_path / "run1"
-    assert {p.name for p in run.iterdir()} == {"config.json", "vocab.json", "model.pt", "metrics.json", "curves.png"}
+    assert {p.name for p in run.iterdir()} == {
+        *("config.json", "vocab.json", "model.pt", "metrics.json", "curves.png", "spellings.json")
+    }
     config = json.loads((run / "config.json").read_text())
     assert config["train"]["seed"] == 7 and config["train"]["arch"] == "attention" and config["seed"] == 7
     metrics = json.loads((run / "metrics.json").read_text())
@@ -112,7 +114,7 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     ens = tmp_path / "ens"
     assert train.ensemble_main([str(run), str(tmp_path / "run2"), "--out", str(ens), "--quiet"]) == 0
     assert "ensemble of 2" in capsys.readouterr().out
-    made = {"config.json", "vocab.json", "model-0.pt", "model-1.pt", "metrics.json", "curves.png"}  # curves: members'
+    made = {"config.json", "vocab.json", "model-0.pt", "model-1.pt", "metrics.json", "curves.png", "spellings.json"}
     assert {p.name for p in ens.iterdir()} == made
     ens_metrics = json.loads((ens / "metrics.json").read_text())
     assert ens_metrics["members"] == ["run1", "run2"] and ens_metrics["test"]["exact_match"] == 1.0
@@ -171,6 +173,9 @@ def test_commonest_spelling_trains_on_each_tasks_commonest_spelling_and_scores_t
     # scored against the real commands: the third clip, read as the milk box spelt the common way, is
     # the right task but not the reference's spelling
     assert test["task_acc"] == 1.0 and test["exact_match"] == 0.75
+    # the run folder's spelling table, from the real training commands, respells the rarer spelling
+    table = json.loads((tmp_path / "run" / "spellings.json").read_text())
+    assert table["respell"] == {"righthand take milk": "righthand take milk box"} and table["commands"] == 4
 
 
 def test_v2c_train_bad_config_is_a_one_line_error(tmp_path, capsys) -> None:

@@ -129,6 +129,16 @@ def naming_table(commands: Iterable[str]) -> dict[Hashable, str]:
     return {task: min(c, key=lambda text: (-c[text], text)) for task, c in counts.items()}
 
 
+def spelling_table(commands: Iterable[str]) -> dict[str, str]:
+    """The spellings among ``commands`` that are not the commonest of their task there
+    (:func:`naming_table`) → the commonest: ``{"righthand take milk": "righthand take milk box"}``
+    where ``commands`` say ``take milk box`` more often. The translator respells its commands with
+    a model folder's table (:data:`v2c_translator.inference.SPELLINGS`)."""
+    commands = list(commands)
+    table = naming_table(commands)
+    return {c: table[task_of(c)] for c in sorted(set(commands)) if table[task_of(c)] != c}
+
+
 def commonest_spellings(commands: Sequence[str]) -> list[str]:
     """``commands`` each respelt the way ``commands`` most often spell its task (:func:`naming_table`):
     ``righthand take milk`` becomes ``righthand take milk box`` where that spelling is the commoner.
@@ -297,6 +307,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         "(e.g. the hard corpus's test split; reported as <ROOT folder name>:SPLIT)",
     )
     p.add_argument("--beam", type=int, default=1, help="beam width (1: greedy)")
+    p.add_argument(
+        "--no-respell",
+        action="store_true",
+        help="score the decoder's own spelling, not the model folder's spellings.json respelling",
+    )
     p.add_argument("--markdown", type=Path, help="write the tables here")
     p.add_argument("--json", type=Path, help="write every figure here")
     p.add_argument("--examples", type=int, default=6, help="example predictions per split in the Markdown")
@@ -319,6 +334,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     splits = args.split or ["test"]
     try:
         translators = [Translator.load(d) for d in args.model]
+        for tr in translators if args.no_respell else ():
+            tr.spellings = {}
         if not args.dataset.is_dir():
             raise FileNotFoundError(f"{args.dataset}: no such dataset folder")
         extractors: dict[tuple[str, str], FeatureExtractor] = {}

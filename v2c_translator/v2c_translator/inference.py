@@ -3,10 +3,10 @@
 A model folder holds ``config.json`` (format, :class:`~v2c_translator.models.ModelConfig`,
 extractor, training config and dataset), ``vocab.json``
 (:meth:`v2c_common.vocabulary.Vocabulary.save`), ``model.pt`` (the state dict, float16 by
-default) and ``metrics.json``. An ensemble folder (:func:`save_ensemble`) holds, instead of
-``model.pt``, one weights file per member (``model-0.pt`` ...) and lists the members, each with
-its model and training config, under ``"members"`` in ``config.json``; it loads as an
-:class:`~v2c_translator.models.Ensemble`. Usage::
+default), ``metrics.json`` and ``spellings.json`` (:data:`SPELLINGS`). An ensemble folder
+(:func:`save_ensemble`) holds, instead of ``model.pt``, one weights file per member
+(``model-0.pt`` ...) and lists the members, each with its model and training config, under
+``"members"`` in ``config.json``; it loads as an :class:`~v2c_translator.models.Ensemble`. Usage::
 
     tr = Translator.load("models/v2c-attention-lite0")
     print(tr.translate_frames(frames).text)     # frames: (T, H, W, 3) uint8 RGB
@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from v2c_common.language import WORDS
+from robot_description.catalog import objects_named
+from v2c_common.language import WORDS, CommandParseError, parse
 from v2c_common.vocabulary import Vocabulary
 from v2c_translator.dataset.loader import sample_uniform
 from v2c_translator.features import EXTRACTORS, FeatureExtractor, FeatureStream
@@ -40,6 +41,15 @@ ENSEMBLE_WEIGHTS = "model-{}.pt"
 """An ensemble member's weights file (its index in ``config.json``'s ``"members"``)."""
 HAND_NET = "hand_net.pt"
 """The tuned hand network (``v2c-hand-tune``) of a model on a ``-handtuned`` extractor."""
+SPELLINGS = "spellings.json"
+"""A model folder's spelling table (:func:`save_spellings`): the translator writes each command
+the way its training split most often spells that command's task (``take milk box`` where the
+training split says it more often than ``take milk``). SIM-V2C, like IIT-V2C, names one object by
+several words and draws the spelling apart from the video, so the commonest spelling is the most
+probable one. Only spellings that name the same robot objects are swapped (``milk`` and ``milk
+box``, ``pan handle`` and ``pan``; not ``kettle`` for ``coffee``, which the robot has no name for),
+so a respelt command moves the robot as the decoder's would. A folder without the file publishes
+the decoder's own spelling."""
 
 
 class ModelLoadError(RuntimeError):
@@ -51,8 +61,10 @@ class Translation:
     """One translated clip.
 
     Attributes:
-        text: the command, words separated by single spaces (may be empty if EOC came first).
-        confidence: the decoded sequence's probability under the model, ``exp(sum log p)`` in [0, 1].
+        text: the command, words separated by single spaces (may be empty if EOC came first),
+            spelt as the model folder's :data:`SPELLINGS` table says.
+        confidence: the decoded sequence's probability under the model, ``exp(sum log p)`` in [0, 1]
+            (of the decoder's own spelling where the table respelt it).
         tokens: the command's words (no special tokens).
         ungrounded: the decoder's own command when grounding replaced it (:mod:`v2c_translator.grounding`),
             else "".
@@ -137,6 +149,8 @@ def save_ensemble(model_dir: str | Path, runs: Sequence[str | Path], metrics: di
     out.mkdir(parents=True, exist_ok=True)
     if tuned:
         shutil.copyfile(_hand_net(runs[0]), out / HAND_NET)
+    if (Path(runs[0]) / SPELLINGS).is_file():  # the members share the training split
+        shutil.copyfile(Path(runs[0]) / SPELLINGS, out / SPELLINGS)
     members = []
     for i, (r, (_, _, c)) in enumerate(zip(runs, loaded, strict=True)):
         shutil.copyfile(Path(r) / WEIGHTS, out / ENSEMBLE_WEIGHTS.format(i))
@@ -149,6 +163,49 @@ def save_ensemble(model_dir: str | Path, runs: Sequence[str | Path], metrics: di
     vocab.save(out / VOCAB)
     (out / METRICS).write_text(json.dumps(metrics or {}, indent=2) + "\n")
     return out
+
+
+def _robot_objects(text: str) -> tuple[tuple[str, ...], tuple[str, ...]] | None:
+    """The robot objects a command's object and target words name (``None``: it does not parse)."""
+    try:
+        c = parse(text)
+    except CommandParseError:
+        return None
+    return objects_named(c.object), objects_named(c.target) if c.target else ()
+
+
+def save_spellings(model_dir: str | Path, train_commands: Sequence[str], source: str) -> Path:
+    """Write a model folder's :data:`SPELLINGS` table from its training split's commands
+    (:func:`~v2c_translator.evaluation.spelling_table`, less the respellings that name other
+    robot objects); ``source`` says which split that was."""
+    from v2c_translator.evaluation import spelling_table
+
+    path = Path(model_dir) / SPELLINGS
+    table = {a: b for a, b in spelling_table(train_commands).items() if _robot_objects(a) == _robot_objects(b)}
+    path.write_text(json.dumps({"source": source, "commands": len(train_commands), "respell": table}, indent=2) + "\n")
+    return path
+
+
+def load_spellings(model_dir: str | Path, vocab: Vocabulary) -> dict[str, str]:
+    """A model folder's :data:`SPELLINGS` table (``{}`` where it has none).
+
+    Raises:
+        ModelLoadError: the file is malformed or respells into words ``vocab`` lacks.
+    """
+    path = Path(model_dir) / SPELLINGS
+    if not path.is_file():
+        return {}
+    try:
+        table = json.loads(path.read_text())["respell"]
+        if not isinstance(table, dict) or not all(isinstance(v, str) for v in table.values()):
+            raise TypeError("'respell' must map command texts to command texts")
+    except (json.JSONDecodeError, KeyError, TypeError) as e:
+        raise ModelLoadError(f"{path}: malformed spelling table ({e})") from e
+    words = set(vocab.words)
+    for v in table.values():
+        if not set(v.split()) <= words:
+            raise ModelLoadError(f"{path}: respells into {v!r}, words the vocabulary lacks")
+    return table
 
 
 def _hand_net(model_dir: str | Path) -> Path:
@@ -263,6 +320,8 @@ class Translator:
         fps: the frame rate of the corpus the model was trained on (frames/s, from the dataset's
             generation settings in its config), or ``None`` where the config does not say (the
             real IIT-V2C).
+        spellings: decoded command text → the text published (the folder's :data:`SPELLINGS`
+            table; ``{}``: the decoder's own spelling).
     """
 
     def __init__(
@@ -273,6 +332,7 @@ class Translator:
         device: str = "cpu",
         runtime: str | None = None,
         hand_net: Path | None = None,
+        spellings: dict[str, str] | None = None,
     ):
         self.model = model.eval()
         self.vocab = vocab
@@ -283,6 +343,7 @@ class Translator:
         self.n_frames: int = model.cfg.n_frames
         self.feature_dim: int = model.cfg.feature_dim
         self.hand_net = hand_net
+        self.spellings = dict(spellings or {})
         fps = config.get("dataset", {}).get("generation", {}).get("config", {}).get("fps")
         self.fps: float | None = float(fps) if fps else None
 
@@ -296,7 +357,7 @@ class Translator:
         """
         model, vocab, config = load_captioner(model_dir, device)
         hand_net = _hand_net(model_dir) if EXTRACTORS[config["extractor"]].tuned else None
-        return cls(model, vocab, config, device, runtime, hand_net)
+        return cls(model, vocab, config, device, runtime, hand_net, load_spellings(model_dir, vocab))
 
     @classmethod
     def create_untrained(
@@ -369,8 +430,9 @@ class Translator:
         return out, mask
 
     def _translation(self, ids: list[int], logprob: float) -> Translation:
-        words = self.vocab.decode(ids).split()
-        return Translation(text=" ".join(words), confidence=float(math.exp(logprob)), tokens=words)
+        text = " ".join(self.vocab.decode(ids).split())
+        text = self.spellings.get(text, text)
+        return Translation(text=text, confidence=float(math.exp(logprob)), tokens=text.split())
 
     def translate_clips(
         self, features: np.ndarray, masks: np.ndarray, beam: int = 1, lengths: np.ndarray | None = None

@@ -304,7 +304,7 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
         The metrics written to ``metrics.json``.
     """
     from v2c_translator.features import FeatureExtractor, cache_split
-    from v2c_translator.inference import HAND_NET, save_model
+    from v2c_translator.inference import HAND_NET, save_model, save_spellings
 
     out = Path(cfg.out)
     checkpoint = out / CHECKPOINT
@@ -322,6 +322,7 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
     sources |= {test_key(t): split_source(cfg.dataset, t) for t in cfg.test_splits}
     splits = {k: cache_split(root, s, ext, cfg.n_frames, progress=progress) for k, (root, s) in sources.items()}
     vocab = Vocabulary.build(splits[cfg.train_split].commands)
+    train_commands = splits[cfg.train_split].commands
     if cfg.commonest_spelling:
         from v2c_translator.evaluation import commonest_spellings
 
@@ -341,6 +342,7 @@ def run(cfg: TrainConfig, progress: bool = True, resume: bool = False) -> dict:
     )  # fmt: skip
     extra = {"train": asdict(cfg), "dataset": _dataset_info(Path(cfg.dataset)), "seed": cfg.seed, "trained": True}
     save_model(out, model, vocab, cfg.extractor, extra=extra)
+    save_spellings(out, train_commands, f"{Path(cfg.dataset).name} {cfg.train_split}")
     if cfg.hand_net:
         shutil.copyfile(cfg.hand_net, out / HAND_NET)
     metrics: dict = {"best_epoch": best, "epochs": len(history), "history": [asdict(h) for h in history]}
