@@ -373,3 +373,20 @@ def test_pipeline_latency_uses_the_clock() -> None:
     assert pipe.snapshot().extract_s == pytest.approx(0.25)
     d = describe(r)
     assert d["latency_ms"] == "250.0" and d["clip"] == "t" and d["command"] == "n1 sum1"
+
+
+def test_the_respell_parameter_chooses_the_folders_spelling_or_the_decoders(tmp_path) -> None:
+    """``respell`` (default true) keeps the model folder's ``spellings.json`` table; false
+    publishes the decoder's own spelling."""
+    import json
+
+    from v2c_translator.inference import SPELLINGS, Translator
+    from v2c_translator.node import TranslatorConfig, load_translator
+
+    d = tmp_path / "m"
+    own = Translator.create_untrained(d, hidden=16)
+    clip = np.random.default_rng(1).random((10, own.feature_dim), dtype=np.float32)
+    decoded = own.translate_features(clip).text
+    (d / SPELLINGS).write_text(json.dumps({"respell": {decoded: "lefthand take milk box"}}))
+    assert load_translator(TranslatorConfig(model_dir=str(d))).translate_features(clip).text == "lefthand take milk box"
+    assert load_translator(TranslatorConfig(model_dir=str(d), respell=False)).translate_features(clip).text == decoded

@@ -105,6 +105,9 @@ class TranslatorConfig:
         stream_fps: the frame rate the demonstration frames were recorded at (frames/s); a model
             that reads each clip's duration is given it in frames at its corpus's rate
             (:meth:`~v2c_translator.inference.Translator.duration_frames`). 0 = the corpus's rate.
+        respell: publish each command spelt as the model folder's ``spellings.json`` says (the
+            spelling its training split uses most for the command's task,
+            :data:`~v2c_translator.inference.SPELLINGS`); false = the decoder's own spelling.
         clip: segmentation, batching and queue settings.
         grounding: grounding each command in the objects the robot's vision reports on
             ``/v2c/objects`` (:mod:`v2c_translator.grounding`; parameters ``grounding_enabled``,
@@ -118,6 +121,7 @@ class TranslatorConfig:
     n_frames: int = 0
     beam_width: int = 1
     stream_fps: float = 0.0
+    respell: bool = True
     clip: ClipConfig = field(default_factory=ClipConfig)
     grounding: GroundingConfig = field(default_factory=GroundingConfig)
 
@@ -151,6 +155,11 @@ PARAMETERS: dict[str, tuple[str, dict[str, Any]]] = {
         "frames/s the demonstration was recorded at (a duration model reads each clip's length at its corpus's rate); "
         "0 = the corpus's rate",
         _float(0.0, 1000.0),
+    ),
+    "respell": (
+        "publish commands spelt as the model folder's spellings.json says (take milk -> take milk box); "
+        "false = the decoder's own spelling",
+        {"type": ParameterType.PARAMETER_BOOL},
     ),
     "idle_gap_s": ("a clip ends after this many seconds without frames", _float(0.05, 60.0)),
     "max_clip_frames": ("a clip ends when it holds this many frames", _int(2, 100000)),
@@ -232,6 +241,8 @@ def load_translator(cfg: TranslatorConfig) -> Any:
         tr = Translator.load(model_dir, device=cfg.device, runtime=cfg.runtime or None)
     except ModelLoadError as e:
         raise StartupError(f"cannot load the translator model: {e}") from e
+    if not cfg.respell:
+        tr.spellings = {}
     if cfg.n_frames and cfg.n_frames != tr.n_frames:
         raise StartupError(f"n_frames={cfg.n_frames}, but the model in {model_dir} was trained with n={tr.n_frames}")
     try:  # loads and runs the CNN and the decoder now: a broken install fails at start, the first clip is not slow
