@@ -140,11 +140,11 @@ def spelling_table(commands: Iterable[str]) -> dict[str, str]:
 
 
 def commonest_spellings(commands: Sequence[str]) -> list[str]:
-    """``commands`` each respelt the way ``commands`` most often spell its task (:func:`naming_table`):
+    """``commands`` each respelt the way ``commands`` most often spell its task (:func:`spelling_table`):
     ``righthand take milk`` becomes ``righthand take milk box`` where that spelling is the commoner.
     Commands that are no SIM-V2C task (:func:`task_of`) stay as they are."""
-    table = naming_table(commands)
-    return [table[task_of(c)] for c in commands]
+    table = spelling_table(commands)
+    return [table.get(c, c) for c in commands]
 
 
 def naming_ceiling(train_commands: Iterable[str], refs: Sequence[str]) -> float:
