@@ -607,6 +607,40 @@ def test_a_take_whose_every_approach_is_blocked_fails_before_the_robot_moves(rob
     np.testing.assert_array_equal(plant.configuration()[7:], q0[7:])
 
 
+def test_a_take_blocked_on_the_hands_side_comes_round_the_object(robot: KinematicModel) -> None:
+    """A tall box 10 cm behind an orange on the right hand's natural way in: every approach within
+    the natural turn sweeps the hand into it, so the hand comes round the orange (more than
+    ``APPROACH_TURN``, at most ``WIDE_TURN`` from its natural direction) and takes it."""
+    from v2c_executor.primitives import (
+        APPROACH_TURN,
+        NATURAL_APPROACH,
+        WIDE_TURN,
+        _horizontal,
+        grasp_approaches,
+        grasp_pose,
+        hand_clearance,
+    )
+
+    orange = _round("orange", (0.5, -0.1), 0.037, 0.074, [], 2)
+    xy = orange.position[:2] - 0.1 * NATURAL_APPROACH["right"][:2]
+    wall = detected("box", (float(xy[0]), float(xy[1])), (0.08, 0.08, 0.2), 10, "")
+    floor = TABLE_TOP + FAST.support_clearance
+    for z, _ in grasp_approaches(orange, "right"):
+        g = grasp_pose(orange, "right", z)
+        g.translation = np.array([*g.translation[:2], max(float(g.translation[2]), floor)])
+        assert hand_clearance(g, [wall]) < FAST.min_clearance
+    plant = KinematicPlant(robot, [orange, wall])
+    ex = Executor(robot, plant, CONFIG)
+    ex.set_objects([orange, wall])
+    ex.submit("righthand take orange")
+    while ex.busy and plant.time < 30:
+        ex.tick()
+    assert ex.history[-1].result == "ok" and ex.view.held["right"].name == "orange", ex.history[-1]
+    approach = _horizontal(ex.view.hand_pose["right"].rotation[:, 2])
+    turn = float(np.arccos(np.clip(approach @ NATURAL_APPROACH["right"], -1.0, 1.0)))
+    assert APPROACH_TURN + np.radians(5.0) < turn <= WIDE_TURN + np.radians(5.0), np.degrees(turn)
+
+
 def pin_rotz(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -408,6 +408,16 @@ def _horizontal(v: np.ndarray) -> np.ndarray:
 APPROACH_TURN = np.radians(50.0)
 """How far (rad) a side grasp of a round object may turn its approach away from the hand's natural
 direction to keep the hand clear of other objects (and a cup's handle clear of the hand)."""
+WIDE_TURN = np.radians(120.0)
+"""How far (rad) a side grasp may turn its approach when every approach within :data:`APPROACH_TURN`
+sweeps the hand into a neighbour (:func:`grasp_candidates`): the hand then comes round to the
+object's far side or its near side. (Watch-and-act seeds 7,000,036, 038 and 058: an egg beside a
+spatula, an egg beside a bowl, an orange beside an apple, every approach within 50° 2.9, 2.1 and
+2.9 cm into the neighbour; taken from 100°, 100° and 90° round.) Not a standing tool's handle
+(:func:`pinched`): come round a spoon in its holder, a left hand stopped 4.4 cm short of the pinch
+and a sole slid 1.8 cm (stir seed 4049)."""
+APPROACH_STEP = np.radians(10.0)
+"""Angle (rad) between neighbouring approaches of a round object's side grasp."""
 HAND_FOOTPRINT = np.array(
     [(x, z) for x in (-0.14, -0.1, -0.06, -0.02, 0.02, 0.06, 0.1, 0.13) for z in (-0.14, -0.12, -0.08, -0.04, 0.0)]
     + [(x, z) for x in (0.06, 0.1, 0.13) for z in (0.04, 0.08)]
@@ -452,12 +462,12 @@ def _grasp_region(obj: DetectedObject) -> tuple[np.ndarray, np.ndarray, bool]:
     return np.asarray(obj.position, float), np.asarray(obj.extent, float), vessel
 
 
-def grasp_approaches(obj: DetectedObject, side: str) -> list[tuple[np.ndarray, float]]:
+def grasp_approaches(obj: DetectedObject, side: str, turn: float = APPROACH_TURN) -> list[tuple[np.ndarray, float]]:
     """Candidate horizontal approach directions of a side grasp, each with a preference (higher is
-    better): for round objects every 10° within :data:`APPROACH_TURN` of the hand's natural
+    better): for round objects every :data:`APPROACH_STEP` within ``turn`` (rad) of the hand's natural
     direction (:data:`NATURAL_APPROACH`), preferring it, and for a cup the direction that puts
     its handle farthest from the palm; for boxes the horizontal face normals within
-    :data:`APPROACH_TURN` of it, preferring the closest (the closest alone when none is). A
+    ``turn`` of it, preferring the closest (the closest alone when none is). A
     standing tool's handle (:func:`pinched`) is approached as a round object is."""
     natural = NATURAL_APPROACH[side]
     rot = np.asarray(obj.rotation, float)
@@ -468,7 +478,7 @@ def grasp_approaches(obj: DetectedObject, side: str) -> list[tuple[np.ndarray, f
         if vessel and handles:
             handle = _horizontal(np.asarray(max(handles, key=lambda p: p.pixel_count).position) - obj.position)
         out = []
-        for a in np.linspace(-APPROACH_TURN, APPROACH_TURN, 11):
+        for a in np.linspace(-turn, turn, 2 * round(turn / APPROACH_STEP) + 1):
             z = pin.exp3(np.array([0.0, 0.0, a])) @ natural
             pref = 0.02 * float(z @ natural) + (0.05 * float(z @ handle) if handle is not None else 0.0)
             out.append((z, pref))
@@ -476,7 +486,7 @@ def grasp_approaches(obj: DetectedObject, side: str) -> list[tuple[np.ndarray, f
     faces = [_horizontal(sign * rot[:, k]) for k in range(3) for sign in (1.0, -1.0) if abs(rot[2, k]) < 0.5]
     if not faces:
         return [(natural, 0.0)]
-    turn_cos = np.cos(APPROACH_TURN)
+    turn_cos = np.cos(turn)
     near = [(f, 0.02 * float(f @ natural)) for f in faces if float(f @ natural) >= turn_cos]
     return near or [(max(faces, key=lambda f: float(f @ natural)), 0.0)]
 
@@ -663,34 +673,21 @@ def path_blocker_top(
     return worst
 
 
-def grasp_candidates(
+def _scored_grasps(
     obj: DetectedObject,
     side: str,
-    objects: Mapping[str, DetectedObject],
+    approaches: list[tuple[np.ndarray, float]],
+    others: list[DetectedObject],
     floor: float,
-    min_clearance: float = -np.inf,
-) -> list[pin.SE3]:
-    """Side grasps, best first: the side grasp (a pinch for a standing tool, :func:`pinch_grasp`) among
-    :func:`grasp_approaches` whose swept hand region keeps clearest of the other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), among those
-    at least ``min_clearance`` clear, its frame raised to at least ``floor`` (m, world z).
-
-    An approach whose hand would sweep close to a low neighbour (under :data:`CLEARANCE_WANTED`)
-    is tried again just high enough for the hand to pass above that neighbour's top, up to
-    :data:`GRASP_RAISE` higher, as long as the palm's centre stays :data:`GRASP_TOP_MARGIN` below
-    the object's top; the lowest of the clearest heights wins. (Pour seed 4009: the palm, 1.8 cm
-    into a butter box's footprint, ran onto its top; 3.3 cm higher it passes over it.) The other
-    approaches at least ``min_clearance`` clear follow, in the same order.
-
-    Raises:
-        PrimitiveFailed: every approach sweeps the hand closer than ``min_clearance`` (m; negative:
-            an overlap) to another object, which the hand would run into; the reason names it.
-    """
-    others = [o for n, o in objects.items() if n not in (obj.name, "table")]
+) -> list[tuple[float, float, pin.SE3]]:
+    """(score, clearance (m), grasp) of the side grasp along each of ``approaches`` (see
+    :func:`grasp_candidates`: the pinch of a standing tool, else the lowest of the clearest
+    heights from ``floor`` up to :data:`GRASP_RAISE` higher)."""
     scored = []
     highest = float(top(obj)[2]) - GRASP_TOP_MARGIN
     # the heights at which the palm passes just over a neighbour's top (see hand_clearance)
     over = sorted(float(top(o)[2]) + LOWEST_FINGER + 1e-3 for o in others)
-    for z, pref in grasp_approaches(obj, side):
+    for z, pref in approaches:
         if pinched(obj):  # the handle at the pinch point: no other height
             g = pinch_grasp(obj, side, z)
             clearance = hand_clearance(g, others)
@@ -708,7 +705,43 @@ def grasp_candidates(
         best = max(min(c, CLEARANCE_WANTED) for c, _ in tried)  # the lowest height that is as clear
         clearance, g = next((c, g) for c, g in tried if min(c, CLEARANCE_WANTED) == best)
         scored.append((min(clearance, CLEARANCE_WANTED) + pref, clearance, g))
+    return scored
+
+
+def grasp_candidates(
+    obj: DetectedObject,
+    side: str,
+    objects: Mapping[str, DetectedObject],
+    floor: float,
+    min_clearance: float = -np.inf,
+) -> list[pin.SE3]:
+    """Side grasps, best first: the side grasp (a pinch for a standing tool, :func:`pinch_grasp`) among
+    :func:`grasp_approaches` whose swept hand region keeps clearest of the other perceived objects (up to :data:`CLEARANCE_WANTED`; then the most preferred), among those
+    at least ``min_clearance`` clear, its frame raised to at least ``floor`` (m, world z).
+
+    An approach whose hand would sweep close to a low neighbour (under :data:`CLEARANCE_WANTED`)
+    is tried again just high enough for the hand to pass above that neighbour's top, up to
+    :data:`GRASP_RAISE` higher, as long as the palm's centre stays :data:`GRASP_TOP_MARGIN` below
+    the object's top; the lowest of the clearest heights wins. (Pour seed 4009: the palm, 1.8 cm
+    into a butter box's footprint, ran onto its top; 3.3 cm higher it passes over it.) The other
+    approaches at least ``min_clearance`` clear follow, in the same order. When none within
+    :data:`APPROACH_TURN` of the hand's natural direction is, those turned up to
+    :data:`WIDE_TURN` are scored the same way (not for a standing tool's handle).
+
+    Raises:
+        PrimitiveFailed: every approach sweeps the hand closer than ``min_clearance`` (m; negative:
+            an overlap) to another object, which the hand would run into; the reason names it.
+    """
+    others = [o for n, o in objects.items() if n not in (obj.name, "table")]
+    near = grasp_approaches(obj, side)
+    scored = _scored_grasps(obj, side, near, others, floor)
     clear = [sg for sg in scored if sg[1] >= min_clearance]
+    if not clear and not pinched(obj):  # come round the object: the approaches beyond the natural turn
+        wide = [
+            (z, p) for z, p in grasp_approaches(obj, side, WIDE_TURN) if all(float(z @ n) < 1 - 1e-9 for n, _ in near)
+        ]
+        scored += _scored_grasps(obj, side, wide, others, floor)
+        clear = [sg for sg in scored if sg[1] >= min_clearance]
     if not clear:
         _, clearance, grasp = max(scored, key=lambda sg: sg[1])
         blocker = min(others, key=lambda o: hand_clearance(grasp, [o]))
