@@ -731,6 +731,65 @@ def test_a_hand_that_stops_short_of_its_grasp_plans_again_with_another_approach(
         assert float(used[:2] @ take.stopped[0][:2]) / np.linalg.norm(used[:2]) <= np.cos(FAST.retry_turn) + 1e-9
 
 
+class _MissesOnce(KinematicPlant):
+    """A kinematic plant whose hands feel nothing while they close for the first time (the object
+    pushed away as the hand came); from the next closing on they feel what :class:`KinematicPlant`
+    feels."""
+
+    closings = 0
+
+    def command(self, q: np.ndarray, synergy: dict[str, float]) -> None:
+        if any(self.synergy.get(s, 0.0) < 0.5 <= v for s, v in synergy.items()):
+            self.closings += 1
+        super().command(q, synergy)
+
+    def grasped(self, side: str) -> bool:
+        return self.closings > 1 and super().grasped(side)
+
+
+def test_a_take_that_closed_on_nothing_backs_off_and_takes_it_with_another_approach(robot: KinematicModel) -> None:
+    """The first close of a take feels nothing. Allowed no retry, the take fails there; allowed
+    them, the hand opens, backs off along its approach by the pre-grasp stand-off, and takes the
+    orange with an approach at least ``retry_turn`` from the first one; with no approach that far
+    from it, the take fails saying both."""
+    import dataclasses
+
+    orange = _round("orange", (0.45, -0.2), 0.037, 0.074, [], 2)
+    for retries, turn in ((0, FAST.retry_turn), (2, np.pi + 0.1), (2, FAST.retry_turn)):
+        primitives = dataclasses.replace(FAST, approach_retries=retries, retry_turn=turn)
+        config = dataclasses.replace(CONFIG, primitives=primitives)
+        plant = _MissesOnce(robot, [orange])
+        ex = Executor(robot, plant, config)
+        ex.set_objects([orange])
+        ex.submit("righthand take orange")
+        take, phases, backed = None, [], None
+        while ex.busy and plant.time < 30.0:
+            status = ex.tick()
+            take = ex.current[0] if ex.current else take
+            if status.primitive and (not phases or phases[-1] != status.primitive):
+                phases.append(status.primitive)
+                if status.primitive == "take/back off":
+                    closed = ex.view.hand_pose["right"].translation.copy()
+            if phases and phases[-1] == "take/back off":
+                backed = ex.view.hand_pose["right"].translation.copy()
+        last = ex.history[-1]
+        if retries == 0:
+            assert last.result == "failed" and "nothing between the right hand's fingers" in last.reason, last
+            assert "take/back off" not in phases
+            continue
+        if turn > np.pi:
+            assert last.result == "failed" and "closed on nothing, and no other right hand approach" in last.reason
+            continue
+        assert last.result == "ok" and ex.view.held["right"].name == "orange", last
+        i = phases.index("take/back off")
+        assert phases[i - 2 : i] == ["take/close", "take/open"] and phases.count("take/close") == 2, phases
+        assert len(take.stopped) == 1
+        away = take.stopped[0] @ (closed - backed)  # backed off along the first approach
+        assert away == pytest.approx(FAST.pregrasp, abs=FAST.via_tolerance), away
+        used = take.grasps["right"].rotation[:, 2]
+        assert float(used[:2] @ take.stopped[0][:2]) / np.linalg.norm(used[:2]) <= np.cos(FAST.retry_turn) + 1e-9
+
+
 def test_a_poured_container_crosses_over_a_tall_bottle_in_its_way(robot: KinematicModel) -> None:
     """A 26 cm bottle between the milk box and the cup: the lifted milk box rises until its bottom
     clears the bottle's top by ``tool_clearance``, crosses, comes down over the cup and pours.

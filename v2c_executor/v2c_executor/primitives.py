@@ -74,8 +74,10 @@ class PrimitiveConfig:
         push_distance: how far ``push`` moves the object (m).
         approach_retries: how many times a one-handed reach (or take) whose hand stops short of a
             pose on its way to the grasp, or of the grasp, tries again from where it stopped
-            (:meth:`Reach.recover`).
-        retry_turn: least angle (rad) between a retried approach and every approach that stopped.
+            (:meth:`Reach.recover`), and a one-handed take whose hand closed on nothing tries
+            again from its pre-grasp stand-off (:meth:`Take.recover`), all told.
+        retry_turn: least angle (rad) between a retried approach and every approach that stopped
+            or closed on nothing.
         min_clearance: least clearance (m; negative: overlap) between the region a hand sweeps on
             its best approach (:data:`HAND_FOOTPRINT`, drawn with a margin) and the other objects'
             footprints (:func:`footprint_distance`) for a grasp to be tried; below it the primitive
@@ -224,6 +226,10 @@ class Unreachable(PrimitiveFailed):
     """A move's hand stopped short of its pose (a joint at its limit, the balance limit)."""
 
 
+class EmptyGrasp(PrimitiveFailed):
+    """A hand closed on its grasp and feels nothing between its fingers."""
+
+
 Goal = Callable[[WorldView], dict[str, pin.SE3]]
 """Computes a phase's end poses (side → grasp frame pose) when the phase starts."""
 
@@ -367,7 +373,7 @@ class Hand(Phase):
         if self.check_grasp:
             empty = [side for side in self.target if not view.grasped.get(side, False)]
             if empty:
-                raise PrimitiveFailed(f"grasp failed: nothing between the {' and '.join(empty)} hand's fingers")
+                raise EmptyGrasp(f"grasp failed: nothing between the {' and '.join(empty)} hand's fingers")
         return True
 
 
@@ -1029,9 +1035,37 @@ class Reach(Primitive):
 class Take(Reach):
     """Reach, close the hand(s) (the grasp must be felt; a standing tool's handle is pinched, as
     both hands pinch an object's rims), lift the object. A tool taken out of its holder keeps its
-    tip (:func:`tool_tip`) in the hand's frame."""
+    tip (:func:`tool_tip`) in the hand's frame. A single hand that closed on nothing opens, backs
+    off to its pre-grasp stand-off and takes it again with another approach (:meth:`recover`)."""
 
     name = "take"
+    BACK_OFF = "back off"
+    """Label of the move away from a grasp that closed on nothing, after which the take plans again."""
+
+    def recover(self, error: PrimitiveFailed, view: WorldView, targets: Targets) -> bool:
+        """After the hand closed on nothing (:class:`EmptyGrasp`: it pushed the object as it came,
+        or came too high), open it, back it off along its approach by the pre-grasp stand-off and
+        plan the take again with the best approach at least ``retry_turn`` from every one tried,
+        within ``approach_retries`` retries in all. Not a standing tool's pinch (placed from what
+        the camera sees of its handle, another approach would be placed from the same). (Watch-and-act
+        seed 7,000,020: come round an egg from the robot's side, the hand stopped 8 mm high and
+        closed on nothing; from the far side it takes the egg.) Else :meth:`Reach.recover`."""
+        if not isinstance(error, EmptyGrasp):
+            return super().recover(error, view, targets)
+        obj = view.objects.get(self.obj)
+        if len(self.sides) != 1 or obj is None or pinched(obj) or len(self.stopped) >= self.config.approach_retries:
+            return False
+        side, c = self.sides[0], self.config
+        self.stopped.append(_horizontal(self.grasps[side].rotation[:, 2]))
+        back = -c.pregrasp * view.hand_pose[side].rotation[:, 2]
+        self.phases = [
+            Hand("open", {side: 0.0}, c.hand_time),
+            # unguarded, as a release's withdraw: the opening fingers may brush the object
+            Move(self.BACK_OFF, lambda v: {side: offset(v.hand_pose[side], back)}, c, via=True, guard=False),
+        ]
+        self.index = 0
+        self.phases[0].begin(view, targets)
+        return True
 
     def plan(self, view: WorldView) -> list[Phase]:
         c = self.config
@@ -1046,6 +1080,12 @@ class Take(Reach):
         ]
 
     def on_phase_done(self, label: str, view: WorldView) -> None:
+        if label == self.BACK_OFF:  # the take again, from where the hand backed off to
+            try:
+                again = self.plan(view)
+            except PrimitiveFailed as e:
+                raise PrimitiveFailed(f"grasp failed: the {self.sides[0]} hand closed on nothing, and {e}") from e
+            self.phases = [*self.phases[: self.index + 1], *again]
         if label == "close":
             obj = view.objects.get(self.obj)
             if obj is not None:
