@@ -965,16 +965,25 @@ class Reach(Primitive):
         times. (Pour seed 4002, left hand: taking a cup 14 cm right of the body's middle, the
         hand stopped 6.3 cm short of the pose above its pre-grasp, its shoulder's roll and its
         wrist's at their limits; approached 20° more from the front, it takes the cup.)"""
-        label = self.phase
-        if not isinstance(error, Unreachable) or len(self.sides) != 1 or label not in self.approach_phases:
-            return False
-        if len(self.stopped) >= self.config.approach_retries:
+        if not isinstance(error, Unreachable) or self.phase not in self.approach_phases:
             return False
         side = self.sides[0]
-        self.stopped.append(_horizontal(self.grasps[side].rotation[:, 2]))
-        targets.hands[side] = view.hand_pose[side].copy()  # the next moves start where it stopped
+
+        def again() -> list[Phase]:
+            targets.hands[side] = view.hand_pose[side].copy()  # the next moves start where it stopped
+            return self.plan(view)
+
+        return self._retry(again, view, targets)
+
+    def _retry(self, phases: Callable[[], list[Phase]], view: WorldView, targets: Targets) -> bool:
+        """Count the approach just tried as one not to take again (a single hand, within
+        ``approach_retries``) and run the phases ``phases`` builds; False when no retry is left
+        or they cannot be built."""
+        if len(self.sides) != 1 or len(self.stopped) >= self.config.approach_retries:
+            return False
+        self.stopped.append(_horizontal(self.grasps[self.sides[0]].rotation[:, 2]))
         try:
-            self.phases = self.plan(view)
+            self.phases = phases()
         except PrimitiveFailed:
             return False
         self.index = 0
@@ -1053,19 +1062,19 @@ class Take(Reach):
         if not isinstance(error, EmptyGrasp):
             return super().recover(error, view, targets)
         obj = view.objects.get(self.obj)
-        if len(self.sides) != 1 or obj is None or pinched(obj) or len(self.stopped) >= self.config.approach_retries:
+        if obj is None or pinched(obj):
             return False
         side, c = self.sides[0], self.config
-        self.stopped.append(_horizontal(self.grasps[side].rotation[:, 2]))
         back = -c.pregrasp * view.hand_pose[side].rotation[:, 2]
-        self.phases = [
-            Hand("open", {side: 0.0}, c.hand_time),
-            # unguarded, as a release's withdraw: the opening fingers may brush the object
-            Move(self.BACK_OFF, lambda v: {side: offset(v.hand_pose[side], back)}, c, via=True, guard=False),
-        ]
-        self.index = 0
-        self.phases[0].begin(view, targets)
-        return True
+        return self._retry(
+            lambda: [
+                Hand("open", {side: 0.0}, c.hand_time),
+                # unguarded, as a release's withdraw: the opening fingers may brush the object
+                Move(self.BACK_OFF, lambda v: {side: offset(v.hand_pose[side], back)}, c, via=True, guard=False),
+            ],
+            view,
+            targets,
+        )
 
     def plan(self, view: WorldView) -> list[Phase]:
         c = self.config
