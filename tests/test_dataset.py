@@ -15,7 +15,15 @@ import pytest
 from robot_description import catalog as C
 from v2c_common.annotations import read_annotations
 from v2c_common.language import parse
-from v2c_translator.dataset.catalog import CATALOG, HANDLING, SHOWN_VERBS, TASK_BY_TEXT, TASKS, stage_parts
+from v2c_translator.dataset.catalog import (
+    CATALOG,
+    CONTENT_CARRIER,
+    HANDLING,
+    SHOWN_VERBS,
+    TASK_BY_TEXT,
+    TASKS,
+    stage_parts,
+)
 from v2c_translator.dataset.cli import main as cli_main
 from v2c_translator.dataset.generate import (
     PRESETS,
@@ -56,6 +64,8 @@ def test_objects_are_robot_description_models() -> None:
             assert 0 < obj.inner_radius < spec.opening
     assert {"cup", "bowl", "pan", "plate", "milk box", "bottle", "knife", "kettle", "egg"} <= set(C.CATALOG)
     assert C.OBJECTS["cereal box"].urdf is None  # shown by demonstrations only
+    for content, carrier in CONTENT_CARRIER.items():  # the robot's words mean what the demonstrations show
+        assert content in (*C.OBJECTS[carrier].command_names, *C.OBJECTS[carrier].contents), content
     pan, kettle = CATALOG["pan"], CATALOG["kettle"]
     assert pan.grasp[1] > pan.side and kettle.grasp[1] > 0 > kettle.mouth[1]  # handles toward the demonstrator
     assert len(pan.circles) == 2 and pan.radius > pan.circles[0][2]  # the handle has its own footprint

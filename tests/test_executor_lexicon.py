@@ -24,6 +24,11 @@ from v2c_executor.primitives import PRIMITIVES
         ("bothhand carry tray", "carry", ("left", "right"), ("tray",)),
         ("lefthand cut fruit", "cut", ("left",), ("orange", "apple", "lemon")),
         ("righthand stir pan handle", "stir", ("right",), ("pan",)),
+        ("righthand pour water to cup", "pour", ("right",), ("bottle",)),
+        ("lefthand carry coffee", "carry", ("left",), ("kettle",)),
+        ("righthand stir coffee", "stir", ("right",), ("cup", "mug")),
+        ("lefthand mix egg", "stir", ("left",), ("bowl",)),
+        ("lefthand take egg", "take", ("left",), ("egg",)),
     ],
 )
 def test_verbs_synonyms_hands_and_objects_map(text: str, primitive: str, sides: tuple, objects: tuple) -> None:
@@ -45,7 +50,9 @@ def test_pour_without_target_means_a_container() -> None:
         ("body walk", "not actionable"),
         ("righthand cook", "not actionable"),
         ("lefthand open cabinet", "no primitive for the verb 'open'"),
-        ("righthand stir pancake", "no object model for 'pancake'"),
+        ("righthand take pancake", "no object model for 'pancake'"),
+        ("righthand carry coffee bag", "no object model for 'coffee bag'"),
+        ("righthand pour oil to pan", "no object model for 'oil'"),
         ("bothhand cut fruit", "one-hand"),
     ],
 )

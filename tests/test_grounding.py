@@ -30,7 +30,8 @@ def test_unseen_finds_the_first_phrase_that_names_nothing_seen() -> None:
 def test_the_grammar_spells_only_commands_naming_seen_objects() -> None:
     words = {"righthand", "lefthand", "take", "transfer", "reach", "to", "milk", "box", "cup", "bowl", "fruit"}
     g = GroundedGrammar({"milk box", "bowl"}, words)
-    assert g.phrases == (("bowl",), ("milk",), ("milk", "box"))
+    assert g.phrases[False] == (("bowl",), ("milk",), ("milk", "box"))
+    assert g.phrases[True] == (("bowl",), ("milk", "box"))  # milk is stirred in a cup, and none is seen
     assert g.next_words([]) == {"righthand", "lefthand"}  # bothhand is not in the vocabulary
     assert g.next_words(["righthand"]) == {"take", "transfer", "reach"}
     assert g.next_words(["righthand", "take"]) == {"bowl", "milk"}
@@ -42,6 +43,37 @@ def test_the_grammar_spells_only_commands_naming_seen_objects() -> None:
         assert not g.accepts(text), text
     assert not g.next_words(["righthand", "take", "milk", "box", "to", "cup"])
     assert GroundedGrammar({"knife"}, words).empty  # no seen object has a name the vocabulary spells
+
+
+def test_a_stirred_content_is_grounded_in_its_container_and_a_poured_one_in_its_carrier() -> None:
+    """``stir coffee`` stirs in a cup, ``take coffee`` takes the kettle: the grammar and
+    :func:`unseen` read a stir verb's content as the executor does."""
+    assert unseen("righthand stir coffee", {"cup", "spoon"}) is None
+    assert unseen("righthand stir coffee", {"kettle", "spoon"}) == (("righthand", "stir"), "coffee")
+    assert unseen("righthand take coffee", {"kettle"}) is None
+    assert unseen("righthand take coffee", {"cup"}) == (("righthand", "take"), "coffee")
+    assert unseen("lefthand pour water to bowl", {"bottle", "bowl"}) is None
+    words = {
+        "righthand",
+        "take",
+        "stir",
+        "pour",
+        "to",
+        "coffee",
+        "water",
+        "bottle",
+        "cup",
+        "kettle",
+        "spoon",
+        "egg",
+        "bowl",
+    }
+    g = GroundedGrammar({"cup", "spoon", "bottle"}, words)
+    assert g.next_words(["righthand", "stir"]) == {"coffee", "cup", "spoon", "bottle", "water"}
+    assert g.next_words(["righthand", "take"]) == {"cup", "spoon", "bottle", "water"}  # no kettle seen
+    assert g.accepts("righthand pour water to cup") and not g.accepts("righthand pour coffee to cup")
+    assert not GroundedGrammar({"egg"}, words).accepts("righthand stir egg")  # the egg is stirred in a bowl
+    assert GroundedGrammar({"egg", "bowl"}, words).accepts("righthand stir egg")
 
 
 def test_a_target_names_another_seen_object_than_the_object() -> None:

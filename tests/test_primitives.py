@@ -213,7 +213,9 @@ def test_unreachable_target_fails_and_the_robot_stands_still(robot: KinematicMod
         ("garbage", "not actionable"),
         ("lefthand open cabinet", "no primitive"),
         ("righthand take kettle", "no kettle seen"),
-        ("righthand stir pancake", "no object model"),
+        ("righthand take pancake", "no object model"),
+        ("righthand take coffee", "no coffee seen"),  # the kettle's content, and no kettle stands there
+        ("righthand carry coffee bag", "no object model for 'coffee bag'"),
         ("righthand place cup to stove", "no object model for 'stove'"),
         ("bothhand pour milk to cup", "one-hand"),
         ("righthand take knife", "no knife seen"),

@@ -76,11 +76,16 @@ def run_tool(robot: KinematicModel, commands: list[str], objects: list[DetectedO
     return ex, np.array(tips)
 
 
-def test_stir_circles_the_spoons_tip_inside_the_bowl(robot: KinematicModel) -> None:
+@pytest.mark.parametrize("stirred", ["bowl", "egg"])
+def test_stir_circles_the_spoons_tip_inside_the_bowl(robot: KinematicModel, stirred: str) -> None:
+    """``stir bowl``, and ``stir egg`` (an egg is stirred in a bowl) though an egg stands by."""
     spoon = standing_tool("spoon", 0.11, 0.11)
     bowl = detected("bowl", (0.56, 0.05), (0.15, 0.15, 0.065), 6, "grasp contain")
-    ex, tips = run_tool(robot, ["righthand take spoon", "righthand stir bowl"], [spoon, holder(), bowl], "stir/stir")
+    egg = detected("egg", (0.62, -0.12), (0.044, 0.044, 0.045), 7, "grasp")
+    commands = ["righthand take spoon", f"righthand stir {stirred}"]
+    ex, tips = run_tool(robot, commands, [spoon, holder(), bowl, egg], "stir/stir")
     assert [h.result for h in ex.history] == ["ok", "ok"], [(h.command, h.reason) for h in ex.history]
+    assert ex.history[-1].object == "bowl"
     off = np.linalg.norm(tips[:, :2] - bowl.position[:2], axis=1)
     assert off.max() == pytest.approx(FAST.stir_radius, abs=0.005), "circles of stir_radius about the centre"
     assert np.allclose(tips[:, 2], TABLE_TOP + FAST.stir_depth, atol=0.01), "near the bowl's bottom"

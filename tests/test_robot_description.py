@@ -320,6 +320,24 @@ def test_catalog_covers_the_issue_and_uses_the_language():
         C.lookup("hammer")
 
 
+def test_a_content_names_its_carrier_as_a_whole_phrase_and_its_container_when_stirred():
+    """``pour water`` pours from the bottle and ``take coffee`` takes the kettle, as the SIM-V2C
+    demonstrations show them; a ``water can`` or a ``coffee bag`` is neither (no fallback to the
+    content's word); stirred, a content names the container it is stirred in."""
+    assert C.objects_named(("water",)) == ("bottle",) and C.lookup("water") is C.CATALOG["bottle"]
+    assert C.objects_named(("coffee",)) == ("kettle",)
+    assert C.objects_named(("water", "can")) == () and C.objects_named(("coffee", "bag")) == ()
+    assert C.objects_named(("milk", "cap")) == ("milk box",)  # a part still names its object
+    assert C.objects_named(("coffee",), "stir") == ("cup", "mug") == C.objects_named(("milk",), "mix")
+    assert C.objects_named(("egg",), "scramble") == ("bowl",) and C.objects_named(("egg",), "take") == ("egg",)
+    assert C.objects_named(("bowl",), "stir") == ("bowl",)  # a container stirred is itself
+    assert C.objects_named(("oil",)) == ()  # the oil bottle only the demonstrations show
+    for spec in C.OBJECTS.values():
+        assert all(set(c.split()) <= WORDS for c in spec.contents), spec.name
+    for content, container in C.STIRRED_IN.items():
+        assert set(content.split()) <= WORDS and container in C.CATALOG
+
+
 def test_object_urdfs_match_the_catalog():
     with World() as world:
         c = world.client

@@ -103,6 +103,8 @@ class ObjectSpec:
         urdf: path of the generated URDF; ``None`` for the objects only demonstrations show.
         opening: radius of the free area inside its rim at scale 1 (m): the inside of an open
             container, the flat top of a plate; 0 when it has none.
+        contents: what it holds, as commands name it: each names the object only as the whole
+            phrase (``pour water`` pours from the bottle; a ``water can`` is not the bottle).
     """
 
     name: str
@@ -115,6 +117,7 @@ class ObjectSpec:
     hands: tuple[str, ...]
     urdf: Path | None
     opening: float = 0.0
+    contents: tuple[str, ...] = ()
 
     @property
     def size(self) -> Vec3:
@@ -207,6 +210,7 @@ class _Model:
     grasps: tuple[GraspPose, ...]
     hands: tuple[str, ...] = HANDS_ANY
     opening: float = 0.0
+    contents: tuple[str, ...] = ()
 
 
 def _models() -> tuple[_Model, ...]:
@@ -222,6 +226,7 @@ def _models() -> tuple[_Model, ...]:
             _bottle_parts(0.035, 0.20, 0.015, 0.06, (0.2, 0.55, 0.3, 1.0), WHITE, 0.55),
             (0.9, 1.1),
             (_side("body", 0.035, 0.11),),
+            contents=("water",),
         ),
         _Model(
             "cup",
@@ -287,6 +292,7 @@ def _models() -> tuple[_Model, ...]:
             (0.9, 1.1),
             (GraspPose("handle", "handle", (-kettle_r - 0.053, 0.0, 0.11), _SIDE, 0.9),),
             opening=kettle_r - 0.006,
+            contents=("coffee",),
         ),
         _Model(
             "knife",
@@ -435,16 +441,18 @@ def _demo_models() -> tuple[_Model, ...]:
         grasp = _side("body", size[0] / 2, 0.55 * size[2], synergy, False)
         return _Model(name, (name,), (_carton(size, color, mass),), (0.9, 1.1), (grasp,))
 
-    def bottle(name: str, radius: float, body: float, neck: float, color: Rgba, neck_color: Rgba) -> _Model:
+    def bottle(
+        name: str, radius: float, body: float, neck: float, color: Rgba, neck_color: Rgba, contents: tuple[str, ...]
+    ) -> _Model:
         parts = _bottle_parts(radius, body, radius * 0.45, neck, color, neck_color, 0.35)
-        return _Model(name, (name,), parts, (0.9, 1.1), (_side("body", radius, 0.6 * body),))
+        return _Model(name, (name,), parts, (0.9, 1.1), (_side("body", radius, 0.6 * body),), contents=contents)
 
     def fruit(name: str, radius: float, mass: float, color: Rgba) -> _Model:
         return _Model(name, (name,), (_fruit(radius, mass, color),), (0.9, 1.1), (_side("body", radius, radius),))
 
     return (
-        bottle("milk bottle", 0.035, 0.144, 0.056, (0.97, 0.97, 0.97, 1.0), (0.2, 0.4, 0.9, 1.0)),
-        bottle("oil bottle", 0.032, 0.158, 0.062, (0.9, 0.8, 0.2, 1.0), (0.9, 0.8, 0.2, 1.0)),
+        bottle("milk bottle", 0.035, 0.144, 0.056, (0.97, 0.97, 0.97, 1.0), (0.2, 0.4, 0.9, 1.0), ()),
+        bottle("oil bottle", 0.032, 0.158, 0.062, (0.9, 0.8, 0.2, 1.0), (0.9, 0.8, 0.2, 1.0), ("oil",)),
         _Model(
             "salt box",
             ("salt box", "salt"),
@@ -581,6 +589,7 @@ def _spec(model: _Model, urdf: bool = True) -> tuple[ObjectSpec, Robot]:
         hands=model.hands,
         urdf=urdf_dir() / _file_name(model.name) if urdf else None,
         opening=model.opening,
+        contents=model.contents,
     )
     return spec, robot
 
@@ -616,7 +625,8 @@ def model_parts(name: str) -> tuple[Part, ...]:
 
 
 def lookup(words: str) -> ObjectSpec:
-    """The catalog object a command calls ``words`` (canonical or alternative name, e.g. ``"milk"``).
+    """The catalog object a command calls ``words`` (canonical or alternative name, e.g. ``"milk"``,
+    or its content, ``"water"``).
 
     Raises:
         KeyError: no object has that name.
@@ -625,7 +635,7 @@ def lookup(words: str) -> ObjectSpec:
         if words == spec.name:
             return spec
     for spec in (*CATALOG.values(), TABLE):
-        if words in spec.command_names:
+        if words in spec.command_names or words in spec.contents:
             return spec
     raise KeyError(f"no catalog object is called {words!r}; known: {sorted(CATALOG)}")
 
@@ -633,21 +643,45 @@ def lookup(words: str) -> ObjectSpec:
 def _objects_by_command_name() -> dict[str, tuple[str, ...]]:
     out: dict[str, tuple[str, ...]] = {}
     for spec in (*CATALOG.values(), TABLE):
-        for name in spec.command_names:
+        for name in (*spec.command_names, *spec.contents):
             out[name] = (*out.get(name, ()), spec.name)
     return out
 
 
 OBJECTS_BY_COMMAND_NAME: dict[str, tuple[str, ...]] = _objects_by_command_name()
 """Every name commands use for a robot-world object (and the table) → the objects it names, e.g.
-``milk`` → ``("milk box",)``, ``fruit`` → ``("apple", "orange", "lemon")``."""
+``milk`` → ``("milk box",)``, ``fruit`` → ``("apple", "orange", "lemon")``, ``water`` (its
+content) → ``("bottle",)``."""
+CONTENT_NAMES: frozenset[str] = frozenset(c for spec in CATALOG.values() for c in spec.contents)
+"""The contents of :data:`OBJECTS_BY_COMMAND_NAME` (each names its object only as a whole phrase)."""
 
 
-def objects_named(words: tuple[str, ...]) -> tuple[str, ...]:
+STIR_VERBS: tuple[str, ...] = ("stir", "mix", "scramble")
+"""The verbs that stir (the executor's ``stir`` primitive): their object may be a content."""
+STIRRED_IN: dict[str, str] = {
+    "milk": "cup",
+    "coffee": "cup",
+    "chocolate": "cup",
+    "cereal": "bowl",
+    "egg": "bowl",
+    "pancake": "pan",
+}
+"""Contents a command stirs (``righthand stir coffee``) → the container they are stirred in, as
+the SIM-V2C demonstrations show it: a stir verb's object words name that container, not the
+object the content comes from (``coffee`` is the kettle's when poured, the cup's when stirred)."""
+
+
+def objects_named(words: tuple[str, ...], verb: str | None = None) -> tuple[str, ...]:
     """Robot-world objects (:data:`CATALOG` and the table) that a command's object or target words
     name: the whole phrase (``milk box``, ``fruit``), else the last of its words that names one
-    (``pan handle`` → pan, ``milk cap`` → milk box: the object the part belongs to); empty if none."""
-    for key in (" ".join(words), *reversed(words)):
+    (``pan handle`` → pan, ``milk cap`` → milk box: the object the part belongs to); empty if none.
+    A content names its carrier only as the whole phrase (``water`` → the bottle; ``water can``
+    → none). With a stir verb (:data:`STIR_VERBS`), a content's words name the containers it is
+    stirred in (:data:`STIRRED_IN`: ``stir coffee`` → the cup and the mug)."""
+    phrase = " ".join(words)
+    if verb in STIR_VERBS and phrase in STIRRED_IN:
+        return OBJECTS_BY_COMMAND_NAME[STIRRED_IN[phrase]]
+    for key in (phrase, *(w for w in reversed(words) if w not in CONTENT_NAMES)):
         if key in OBJECTS_BY_COMMAND_NAME:
             return OBJECTS_BY_COMMAND_NAME[key]
     return ()

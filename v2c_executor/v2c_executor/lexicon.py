@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from robot_description.catalog import CATALOG, objects_named
+from robot_description.catalog import CATALOG, STIR_VERBS, objects_named
 from v2c_common.language import Command
 
 VERB_PRIMITIVE: dict[str, str] = {
@@ -21,7 +21,7 @@ VERB_PRIMITIVE: dict[str, str] = {
     **dict.fromkeys(("release", "drop"), "release"),
     **dict.fromkeys(("pour", "sprinkle"), "pour"),
     "transfer": "transfer",
-    **dict.fromkeys(("stir", "mix", "scramble"), "stir"),
+    **dict.fromkeys(STIR_VERBS, "stir"),
     **dict.fromkeys(("cut", "split"), "cut"),
     **dict.fromkeys(("hold", "squeeze"), "hold"),
     **dict.fromkeys(("push", "close"), "push"),
@@ -69,10 +69,10 @@ class CommandPlan:
     targets: tuple[str, ...] = ()
 
 
-def catalog_names(words: tuple[str, ...]) -> tuple[str, ...]:
-    """Catalog objects that object words name (:func:`robot_description.catalog.objects_named`).
-    Raises :class:`Refusal` if none."""
-    names = objects_named(words)
+def catalog_names(words: tuple[str, ...], verb: str | None = None) -> tuple[str, ...]:
+    """Catalog objects that object words name (:func:`robot_description.catalog.objects_named`;
+    a stir verb's content names the container it is stirred in). Raises :class:`Refusal` if none."""
+    names = objects_named(words, verb)
     if not names:
         raise Refusal(f"no object model for {' '.join(words)!r}")
     return names
@@ -92,7 +92,7 @@ def map_command(command: Command) -> CommandPlan:
         raise Refusal(f"no primitive for the verb {command.verb!r}")
     if command.hand == "bothhand" and primitive in ONE_HAND:
         raise Refusal(f"{primitive} is a one-hand primitive; use righthand or lefthand")
-    objects = catalog_names(command.object)
+    objects = catalog_names(command.object, command.verb)
     targets = catalog_names(command.target) if command.target else ()
     if primitive in NEEDS_TARGET and not targets:
         targets = tuple(c for c in CONTAINERS if c not in objects)

@@ -28,7 +28,7 @@ from __future__ import annotations
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
-from robot_description.catalog import CATALOG, OBJECTS_BY_COMMAND_NAME, objects_named
+from robot_description.catalog import CATALOG, OBJECTS_BY_COMMAND_NAME, STIR_VERBS, STIRRED_IN, objects_named
 from v2c_common.language import HANDS, TARGET_MARKER, VERBS, CommandParseError, parse
 
 
@@ -58,12 +58,13 @@ DEFAULT_GROUNDING = GroundingConfig()
 """The defaults (the translator node's and ``v2c-eval watch-and-act``'s)."""
 
 
-def distinct_pair(obj: Sequence[str], target: Sequence[str], seen: Collection[str]) -> bool:
-    """True when object words ``obj`` and target words ``target`` can name two different seen
-    objects, as the executor needs (the target is never the object itself: ``transfer fruit to
-    fruit`` needs two fruits seen, ``transfer orange to fruit`` a fruit besides the orange)."""
+def distinct_pair(obj: Sequence[str], target: Sequence[str], seen: Collection[str], verb: str | None = None) -> bool:
+    """True when object words ``obj`` (of ``verb``) and target words ``target`` can name two
+    different seen objects, as the executor needs (the target is never the object itself:
+    ``transfer fruit to fruit`` needs two fruits seen, ``transfer orange to fruit`` a fruit
+    besides the orange)."""
     seen = set(seen)
-    return _differ(set(objects_named(tuple(obj))) & seen, set(objects_named(tuple(target))) & seen)
+    return _differ(set(objects_named(tuple(obj), verb)) & seen, set(objects_named(tuple(target))) & seen)
 
 
 def _differ(objs: set[str], targets: set[str]) -> bool:
@@ -92,9 +93,9 @@ def unseen(text: str, seen: Collection[str]) -> tuple[tuple[str, ...], str] | No
     if not command.actionable:
         return None
     head = (command.hand, command.verb)
-    if not set(objects_named(command.object)) & set(seen):
+    if not set(objects_named(command.object, command.verb)) & set(seen):
         return head, command.object_name  # type: ignore[return-value]
-    if command.target and not distinct_pair(command.object, command.target, seen):
+    if command.target and not distinct_pair(command.object, command.target, seen, command.verb):
         return (*head, *command.object, TARGET_MARKER), " ".join(command.target)  # type: ignore[return-value]
     return None
 
@@ -105,36 +106,42 @@ class GroundedGrammar:
     take (:meth:`next_words`) and whether it may end (:meth:`may_end`).
 
     The object and target phrases are the seen objects' command names (``milk box`` and ``milk``
-    for a seen milk box; ``table`` when the table is seen) whose words are all in ``words``; a
-    target phrase must name a seen object besides the object's (:func:`distinct_pair`), and a seen
-    container (:func:`is_container`) when one besides the object is seen.
+    for a seen milk box; ``table`` when the table is seen) whose words are all in ``words``; after
+    a stir verb the object phrases are those that name a seen object when stirred (``coffee``
+    where a cup is seen, :data:`robot_description.catalog.STIRRED_IN`). A target phrase must name
+    a seen object besides the object's (:func:`distinct_pair`), and a seen container
+    (:func:`is_container`) when one besides the object is seen.
     """
 
     def __init__(self, seen: Collection[str], words: Collection[str]):
         vocab = set(words)
+        seen = set(seen)
         self.hands = tuple(h for h in HANDS if h in vocab)
         self.verbs = tuple(sorted(v for v in VERBS if v in vocab))
-        self.phrases = tuple(
-            sorted(
-                tuple(name.split())
-                for name, objs in OBJECTS_BY_COMMAND_NAME.items()
-                if set(objs) & set(seen) and all(w in vocab for w in name.split())
-            )
-        )
         self.has_target = TARGET_MARKER in vocab
-        named = {p: set(objects_named(p)) & set(seen) for p in self.phrases}
-        self.targets_after: dict[tuple[str, ...], list[tuple[str, ...]]] = {}
-        """Object phrase → the target phrases that may follow it: those naming another seen object
-        (:func:`distinct_pair`), only the containers among them when there are any."""
-        for p in self.phrases:
-            others = [q for q in self.phrases if _differ(named[p], named[q])]
-            containers = [q for q in others if _differ(named[p], {o for o in named[q] if is_container(o)})]
-            self.targets_after[p] = containers or others
+        names = (tuple(n.split()) for n in (*OBJECTS_BY_COMMAND_NAME, *STIRRED_IN))
+        spelt = {p for p in names if set(p) <= vocab}
+        targets = sorted(p for p in spelt if set(objects_named(p)) & seen)
+        self.phrases: dict[bool, tuple[tuple[str, ...], ...]] = {}
+        """Stir verb or not → the object phrases that may follow it."""
+        self.targets_after: dict[bool, dict[tuple[str, ...], list[tuple[str, ...]]]] = {}
+        """Stir verb or not → object phrase → the target phrases that may follow it: those naming
+        another seen object (:func:`distinct_pair`), only the containers among them when there are any."""
+        for stir in (False, True):
+            verb = STIR_VERBS[0] if stir else None
+            named = {p: set(objects_named(p, verb)) & seen for p in spelt}
+            self.phrases[stir] = tuple(sorted(p for p in spelt if named[p]))
+            self.targets_after[stir] = {}
+            for p in self.phrases[stir]:
+                others = [q for q in targets if _differ(named[p], set(objects_named(q)) & seen)]
+                seen_containers = {q: {o for o in objects_named(q) if o in seen and is_container(o)} for q in others}
+                containers = [q for q in others if _differ(named[p], seen_containers[q])]
+                self.targets_after[stir][p] = containers or others
 
     @property
     def empty(self) -> bool:
         """True when no command can be made (no seen object has a name the vocabulary spells)."""
-        return not (self.hands and self.verbs and self.phrases)
+        return not (self.hands and self.verbs and (self.phrases[False] or self.phrases[True]))
 
     def _phrase_state(self, words: Sequence[str], phrases: Sequence[tuple[str, ...]]) -> tuple[set[str], bool]:
         """After ``words`` of one of ``phrases``: the words that may follow, and whether a phrase ends here."""
@@ -149,15 +156,16 @@ class GroundedGrammar:
             return (set(self.verbs), False) if prefix[0] in self.hands else (set(), False)
         if prefix[0] not in self.hands or prefix[1] not in self.verbs:
             return set(), False
-        rest = list(prefix[2:])
+        rest, stir = list(prefix[2:]), prefix[1] in STIR_VERBS
+        after = self.targets_after[stir]
         if TARGET_MARKER in rest:
             k = rest.index(TARGET_MARKER)
             obj = tuple(rest[:k])
-            if obj not in self.targets_after:  # "to" must follow a whole object phrase
+            if obj not in after:  # "to" must follow a whole object phrase
                 return set(), False
-            return self._phrase_state(rest[k + 1 :], self.targets_after[obj])
-        nxt, ends = self._phrase_state(rest, self.phrases)
-        to = ends and self.has_target and bool(self.targets_after[tuple(rest)])
+            return self._phrase_state(rest[k + 1 :], after[obj])
+        nxt, ends = self._phrase_state(rest, self.phrases[stir])
+        to = ends and self.has_target and bool(after[tuple(rest)])
         return (nxt | {TARGET_MARKER} if to else nxt), ends
 
     def next_words(self, prefix: Sequence[str]) -> set[str]:

@@ -47,7 +47,8 @@ the way its training split most often spells that command's task (``take milk bo
 training split says it more often than ``take milk``). SIM-V2C, like IIT-V2C, names one object by
 several words and draws the spelling apart from the video, so the commonest spelling is the most
 probable one. Only spellings that name the same robot objects are swapped (``milk`` and ``milk
-box``, ``pan handle`` and ``pan``; not ``kettle`` for ``coffee``, which the robot has no name for),
+box``, ``pan handle`` and ``pan``, ``kettle`` and ``coffee``; not ``oil`` for ``oil bottle``, which
+names the robot's bottle while ``oil`` names nothing it knows),
 so a respelt command moves the robot as the decoder's would. A folder without the file publishes
 the decoder's own spelling."""
 
@@ -171,7 +172,7 @@ def _robot_objects(text: str) -> tuple[tuple[str, ...], tuple[str, ...]] | None:
         c = parse(text)
     except CommandParseError:
         return None
-    return objects_named(c.object), objects_named(c.target) if c.target else ()
+    return objects_named(c.object, c.verb), objects_named(c.target) if c.target else ()
 
 
 def save_spellings(model_dir: str | Path, train_commands: Sequence[str], source: str) -> Path:

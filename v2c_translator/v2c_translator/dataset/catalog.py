@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from robot_description import objects
-from robot_description.catalog import OBJECTS, model_parts
+from robot_description.catalog import OBJECTS, STIRRED_IN, model_parts
 from robot_description.urdf_gen import rpy_from_matrix, rpy_matrix
 from v2c_common.annotations import read_annotations
 from v2c_common.language import Command, format_command, parse
@@ -290,18 +290,10 @@ CONTENT_CARRIER: dict[str, str] = {
     "salt": "salt box",
     "cereal": "cereal box",
 }
-"""The object each pourable content comes from (``pour milk ...`` pours from the milk box)."""
-
-STIR_CONTENTS: dict[str, str] = {
-    "milk": "cup",
-    "coffee": "cup",
-    "chocolate": "cup",
-    "cereal": "bowl",
-    "egg": "bowl",
-    "pancake": "pan",
-}
-"""Contents that can be stirred, and the container they are stirred in (the pancake is an
-object in the pan, the others are particles)."""
+"""The object each pourable content comes from (``pour milk ...`` pours from the milk box); the
+carrier's ``robot_description.catalog`` entry names it too, as a command name or a content
+(``take milk`` takes the milk box, ``take water`` the bottle), so the robot reads the words as the
+demonstrations show them."""
 
 CONTAINERS: tuple[str, ...] = ("cup", "bowl", "pan")
 """Pour and stir targets (open containers)."""
@@ -380,7 +372,7 @@ def _enumerate_tasks() -> list[Task]:
             for to in TRANSFER_TARGETS:
                 for hand in ("righthand", "lefthand", "bothhand"):
                     tasks.append(_task(hand, "transfer", spec.name, spec.name, to, to))
-    for content, container in STIR_CONTENTS.items():
+    for content, container in STIRRED_IN.items():  # the pancake is an object in the pan, the others particles
         for hand in ("righthand", "lefthand"):
             tool = "spatula" if container == "pan" else "spoon"
             tasks.append(_task(hand, "stir", content, tool, container, content=content))
