@@ -216,15 +216,16 @@ def test_the_translator_spells_its_commands_as_its_folders_spelling_table_says(t
     save_ensemble(tmp_path / "ens", [d])
     assert Translator.load(tmp_path / "ens").translate_features(clip).text == "righthand take milk box"
     milk = ["righthand take milk box", "righthand take milk", "righthand take milk box"]
-    coffee = ["righthand take kettle", "righthand take coffee", "righthand take coffee"]  # the robot says kettle
+    coffee = ["righthand take kettle", "righthand take coffee", "righthand take coffee"]  # both the kettle
+    oil = ["righthand take oil bottle", "righthand take oil", "righthand take oil"]  # the robot's bottle; nothing
     from v2c_translator.evaluation import spelling_table
 
-    assert spelling_table(milk + coffee)["righthand take kettle"] == "righthand take coffee"  # left out below
-    path = save_spellings(d, milk + coffee, "t train")
+    assert spelling_table(oil)["righthand take oil bottle"] == "righthand take oil"  # left out below
+    path = save_spellings(d, milk + coffee + oil, "t train")
     assert json.loads(path.read_text()) == {
         "source": "t train",
-        "commands": 6,
-        "respell": {"righthand take milk": "righthand take milk box"},
+        "commands": 9,
+        "respell": {"righthand take milk": "righthand take milk box", "righthand take kettle": "righthand take coffee"},
     }
     (d / SPELLINGS).write_text("{not json")
     with pytest.raises(ModelLoadError, match="malformed spelling table"):
