@@ -8,7 +8,7 @@ STAMP_PKG := $(VENV)/.packages.stamp
 SETUP_FILES := $(foreach p,$(PKGS),$(p)/setup.py $(p)/setup.cfg $(p)/package.xml) $(wildcard */ros_exec/*)
 export PIP_DISABLE_PIP_VERSION_CHECK := 1
 
-.PHONY: setup demo test lint bench colcon clean-venv
+.PHONY: setup demo test lint bench reproduce-translator colcon clean-venv
 
 setup: $(STAMP_PKG)
 
@@ -46,6 +46,10 @@ lint: setup
 
 bench: setup
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+
+# Retrain models/translator from its config.json and compare (hours: see the script's header).
+reproduce-translator: setup
+	models/translator/reproduce.sh $(REPRODUCE_DIR)
 
 colcon: setup
 	$(VENV)/bin/colcon build --base-paths . --build-base /tmp/v2c-colcon/build --install-base /tmp/v2c-colcon/install

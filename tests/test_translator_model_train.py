@@ -109,6 +109,9 @@ def test_v2c_train_writes_a_run_folder_and_reproduces(tiny_dataset, tmp_path, mo
     assert "## Split `other_v2c:test`" in md.read_text()
     assert evaluation.main([*argv[:4], "--split", f"{tmp_path / 'absent'}:test"]) == 1
     assert "absent: no such dataset folder" in capsys.readouterr().err
+    write_annotations(other / "empty.txt", [])  # an empty split is an error that names it, not a crash
+    assert evaluation.main([*argv[:4], "--split", f"{other}:empty"]) == 1
+    assert "the split has no clips" in capsys.readouterr().err
 
     # v2c-ensemble joins the two runs and scores the ensemble; v2c-train retrains a member from its config
     ens = tmp_path / "ens"

@@ -354,6 +354,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             for d, tr in zip(args.model, translators, strict=True):
                 ext = extractors.setdefault((tr.extractor_name, str(tr.hand_net)), tr.extractor)
                 fs = cache_split(Path(root), name, ext, n_frames=tr.n_frames)
+                if not fs.clip_ids:
+                    raise ValueError(f"{entry}: the split has no clips ({Path(root) / name}.txt)")
                 hyps = [t.text for t in tr.translate_clips(fs.features, fs.masks, beam=args.beam, lengths=fs.lengths)]
                 m = score(fs.clip_ids, fs.commands, hyps)
                 results.setdefault(split, {})[str(d)] = m
