@@ -33,6 +33,7 @@ from v2c_translator.dataset.generate import (
     PlacedObject,
     VideoPlan,
     build_scene,
+    corpus_lock,
     generate_corpus,
     iter_clip_meta,
     plan_corpus,
@@ -155,8 +156,12 @@ def test_generate_twice_identical_and_resume(tmp_path: Path, iit_v2c_dev: Path) 
     (b / "videos" / f"{lost}.avi").unlink()
     (b / "meta" / f"{lost}.video.json").unlink()
     kept = (b / "videos" / f"{videos[0].stem}.avi").stat().st_mtime_ns
+    (b / "videos" / f"{lost}.partial-4242.avi").write_bytes(b"cut short")  # what a stopped run leaves
+    (b / "meta" / f"{lost}_1.json.4242.tmp").write_text("{")
+    with corpus_lock(b), pytest.raises(RuntimeError, match="another v2c-dataset generate is writing"):
+        generate_corpus(SMALL, 7, b, workers=1, annotation_path=iit_v2c_dev)  # one generator at a time
     generate_corpus(SMALL, 7, b, workers=1, annotation_path=iit_v2c_dev)
-    assert _files(b) == files_a
+    assert _files(b) == files_a  # the half-written files are gone
     assert (b / "videos" / f"{videos[0].stem}.avi").stat().st_mtime_ns == kept
     with pytest.raises(ValueError, match="other settings"):
         generate_corpus(SMALL, 8, b, annotation_path=iit_v2c_dev)

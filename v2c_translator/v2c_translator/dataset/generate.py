@@ -27,11 +27,13 @@ the demonstrator at +Y facing -Y, the camera at -Y.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import math
 import os
 from collections import Counter
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
@@ -1302,9 +1304,40 @@ def audit_clip(
 
 
 def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
+    tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")  # one per process: a straggler never shares it
     tmp.write_text(text)
     tmp.replace(path)
+
+
+@contextmanager
+def corpus_lock(out: Path) -> Iterator[None]:
+    """Hold the corpus folder ``out`` for one generator; a second one on the same folder (a job
+    started twice) is refused instead of racing the first for the same files.
+
+    The lock is an exclusive ``flock`` on the folder itself (no lock file joins the corpus); the
+    kernel releases it when the holder ends, however it ends.
+
+    Raises:
+        RuntimeError: another process holds ``out``.
+    """
+    fd = os.open(out, os.O_RDONLY)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise RuntimeError(
+                f"{out}: another v2c-dataset generate is writing this corpus; wait for it to end or use another --out"
+            ) from None
+        yield
+    finally:
+        os.close(fd)
+
+
+def _remove_stale_temporaries(out: Path) -> None:
+    """Delete the half-written files a stopped run left (``*.partial-<pid>.avi``, ``*.<pid>.tmp``);
+    their videos are rendered again. Called with :func:`corpus_lock` held."""
+    for stale in [*out.glob("videos/*.partial*.avi"), *out.glob("*.tmp"), *out.glob("meta/*.tmp")]:
+        stale.unlink(missing_ok=True)
 
 
 def render_video(plan: VideoPlan, config: GeneratorConfig, out: Path) -> dict:
@@ -1321,7 +1354,7 @@ def render_video(plan: VideoPlan, config: GeneratorConfig, out: Path) -> dict:
     sim = ClipSimulator(scene, config)
     (out / "videos").mkdir(parents=True, exist_ok=True)
     (out / "meta").mkdir(parents=True, exist_ok=True)
-    tmp_video = out / "videos" / f"{plan.video_id}.partial.avi"
+    tmp_video = out / "videos" / f"{plan.video_id}.partial-{os.getpid()}.avi"
     writer = cv2.VideoWriter(
         str(tmp_video), cv2.VideoWriter_fourcc(*"MJPG"), float(config.fps), (config.width, config.height)
     )
@@ -1458,8 +1491,23 @@ def generate_corpus(
     Raises:
         ValueError: ``out`` holds a corpus generated with another seed or config (it may hold the
             same corpus with fewer clips: that one grows, see :func:`_check_growth`).
+        RuntimeError: another generator is writing ``out`` (:func:`corpus_lock`).
     """
     out.mkdir(parents=True, exist_ok=True)
+    with corpus_lock(out):
+        _remove_stale_temporaries(out)
+        return _generate_locked(config, seed, out, workers, annotation_path, progress)
+
+
+def _generate_locked(
+    config: GeneratorConfig,
+    seed: int,
+    out: Path,
+    workers: int,
+    annotation_path: Path,
+    progress: Callable[[int], None] | None,
+) -> dict:
+    """:func:`generate_corpus`'s work, with ``out`` held."""
     settings = {"format": "sim-v2c/1", "seed": seed, "config": asdict(config)}
     settings_path = out / "settings.json"
     text = json.dumps(settings, sort_keys=True) + "\n"
