@@ -19,6 +19,7 @@
 # checkpoint.pt. It prints (and writes to WORK/summary.txt) both models' BLEU_4 and exact match on
 # val and test. Exit status 0 when the ensemble's test BLEU_4 is within TOLERANCE (0.03) of the
 # committed model's, in both spellings; 3 when it is not; 1 when a step failed (see its log).
+# It logs each stage (and where to follow its progress) to WORK/reproduce.log and the terminal.
 # Environment: V2C_DATA (corpora and feature caches), TOLERANCE, CLIPS (see below).
 set -euo pipefail
 
@@ -57,7 +58,7 @@ member() { # $1 member index; a finished member is kept, a started one resumes
   test -s "$out/metrics.json" && return 0
   test -e "$out/checkpoint.pt" && r=(--resume)
   run "$out.log" $V/v2c-train --config $C --member "$1" --dataset "$X" --hand-net $M/hand_net.pt \
-    --test-splits test --threads 1 --out "$out" --quiet "${r[@]}"
+    --test-splits test --threads 1 --out "$out" "${r[@]}"
 }
 score() { # $1 file stem, $2 the folder in WORK, then v2c-eval options: the committed model and the ensemble side by side
   local stem=$1; shift
@@ -65,19 +66,19 @@ score() { # $1 file stem, $2 the folder in WORK, then v2c-eval options: the comm
     --threads 2 --markdown "$W/$stem.md" --json "$W/$stem.json" "${@:2}"
 }
 
-stage 1 || { log "1/6 the default corpus: $D"
+stage 1 || { log "1/6 the default corpus: $D (progress: $W/generate_default.log)"
   run "$W/generate_default.log" $V/v2c-dataset generate --clips "$CLIPS" --seed 0 --preset standard --out "$D"; mark 1; }
-stage 2 || { log "2/6 the corpus grown to $((2 * CLIPS)) clips: $X"
+stage 2 || { log "2/6 the corpus grown to $((2 * CLIPS)) clips: $X (progress: $W/generate_grown.log)"
   (cd "$D" && md5sum ./*.txt ./*.json) > "$W/default_index.md5"
   test -d "$X" || { mkdir -p "$X" && cp -al "$D/videos" "$D/meta" "$X/" && cp "$D"/*.txt "$D"/*.json "$X/"; }
   run "$W/generate_grown.log" $V/v2c-dataset generate --clips $((2 * CLIPS)) --seed 0 --preset standard --out "$X"
   (cd "$D" && md5sum -c --quiet "$W/default_index.md5") || { log "the default corpus's index files changed"; exit 1; }
   mark 2; }
-stage 3 || { log "3/6 features ($E) of $X"
+stage 3 || { log "3/6 features ($E) of $X (progress: $W/features0.log, features1.log)"
   features "$X" features0 --shard 0/2 & p=$!
   features "$X" features1 --shard 1/2 & both $p $! || exit 1
   mark 3; }
-stage 4 || { log "4/6 the three members"
+stage 4 || { log "4/6 the three members (progress: $W/member0.log, member1.log, then member2.log)"
   member 0 & p=$!  # ~9 GB each: two at once fit in 24 GB
   member 1 & both $p $! || exit 1
   member 2 & p=$!  # beside it, the default corpus's val and test features that stage 6 scores
