@@ -45,13 +45,12 @@ both() { # wait for the two background jobs $1 and $2; fail if either failed
   wait "$2" || ok=1
   return $ok
 }
-features() { # $1 corpus, $2 log stem, then v2c-features options
-  $V/v2c-features "$1" --extractor "$E" --hand-net $M/hand_net.pt --threads 1 "${@:3}" > "$W/$2.log" 2>&1 \
-    || { log "failed: v2c-features $1 (see $W/$2.log)"; return 1; }
-}
 run() { # $1 log file, then the command; its output goes to the log, a failure names it
   local out=$1; shift
   "$@" > "$out" 2>&1 || { log "failed: $* (see $out)"; exit 1; }
+}
+features() { # $1 corpus, $2 log stem, then v2c-features options (run in the background: exits its subshell)
+  run "$W/$2.log" $V/v2c-features "$1" --extractor "$E" --hand-net $M/hand_net.pt --threads 1 "${@:3}"
 }
 member() { # $1 member index; a finished member is kept, a started one resumes
   local out=$W/member$1 r=()
